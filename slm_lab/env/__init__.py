@@ -1,0 +1,14 @@
+"""Environments: gymnasium vector envs with the lab's preprocessing and Clock (DESIGN.md §1)."""
+
+from __future__ import annotations
+
+from slm_lab.env.base import Env
+from slm_lab.env.clock import Clock
+from slm_lab.spec.sections import EnvSpec
+
+__all__ = ["Clock", "Env", "make_env"]
+
+
+def make_env(env_spec: EnvSpec, seed: int | None = None) -> Env:
+    """The Env of a spec: sub-env i resets with seed + i; action sampling is seeded too."""
+    return Env(env_spec, seed)

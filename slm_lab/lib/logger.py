@@ -30,3 +30,8 @@ def add_file_handler(path: str) -> logging.Handler:
 
 def set_level(level: str) -> None:
     _root.setLevel(level.upper())
+
+
+def remove_handler(handler: logging.Handler) -> None:
+    _root.removeHandler(handler)
+    handler.close()

@@ -27,10 +27,14 @@ class AlgorithmSpec(SpecModel):
 
 
 class Algorithm(ABC):
-    """Owns the nets of one agent; `net_names` lists them for save/load/resume/Hogwild."""
+    """Owns the nets of one agent.
+
+    Every trained net is registered in `self.nets` (with its optimiser in `self.optims` and lr
+    scheduler in `self.lr_schedulers`, keyed alike) so that save, load, resume and Hogwild
+    sharing find them all in one place.
+    """
 
     Spec: ClassVar[type[AlgorithmSpec]] = AlgorithmSpec
-    net_names: tuple[str, ...] = ()
 
     def __init__(self, spec, memory: Memory, env: Env):
         self.spec = spec  # the full canonical spec (agent.algorithm is an instance of Spec)
@@ -38,6 +42,27 @@ class Algorithm(ABC):
         self.memory = memory
         self.env = env
         self.clock = env.clock
+        self.nets: dict[str, torch.nn.Module] = {}
+        self.optims: dict[str, torch.optim.Optimizer] = {}
+        self.lr_schedulers: dict[str, object] = {}
+        self.loss = torch.tensor(float("nan"))
+        self.grad_norm = torch.tensor(float("nan"))
+
+    def add_net(self, name: str, net_spec, in_dim, out_dim) -> torch.nn.Module:
+        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler."""
+        from slm_lab.agent.net import NETS, net_util
+
+        net = NETS[net_spec.type](net_spec, in_dim, out_dim)
+        self.nets[name] = net
+        self.optims[name] = net_util.get_optim(net, net_spec.optim_spec)
+        self.lr_schedulers[name] = net_util.get_lr_scheduler(
+            self.optims[name], net_spec.lr_scheduler_spec, self.clock)
+        return net
+
+    def metrics(self) -> dict[str, float]:
+        """Values for the session dataframe; read only at checkpoints (they may sync a device)."""
+        lr = next(iter(self.optims.values())).param_groups[0]["lr"] if self.optims else float("nan")
+        return {"loss": float(self.loss), "grad_norm": float(self.grad_norm), "lr": lr}
 
     @abstractmethod
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -50,8 +75,18 @@ class Algorithm(ABC):
     def update(self) -> None:
         """Per-step bookkeeping: schedules, target networks."""
 
-    def save(self, prepath: str, ckpt: str | None = None) -> None:
-        """Save each net of `net_names` (and its optimiser) under `prepath`."""
+    def save(self, prepath: str) -> None:
+        """Write `{prepath}_{net}_model.pt` and `{prepath}_{net}_optim.pt` for every net."""
+        from slm_lab.agent.net import net_util
 
-    def load(self, prepath: str, ckpt: str | None = None) -> None:
-        """Load what `save` wrote."""
+        for name, net in self.nets.items():
+            net_util.save(net, f"{prepath}_{name}_model.pt")
+            net_util.save(self.optims[name], f"{prepath}_{name}_optim.pt")
+
+    def load(self, prepath: str) -> None:
+        """Load what `save` wrote (weights_only, so a checkpoint cannot run code)."""
+        from slm_lab.agent.net import net_util
+
+        for name, net in self.nets.items():
+            net_util.load(net, f"{prepath}_{name}_model.pt")
+            net_util.load(self.optims[name], f"{prepath}_{name}_optim.pt")

@@ -1,0 +1,11 @@
+"""Memories, by the class name a spec's `memory.name` gives."""
+
+from slm_lab.agent.memory.base import Memory, MemorySpec
+from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+
+MEMORIES: dict[str, type[Memory]] = {cls.__name__: cls for cls in (OnPolicyReplay, OnPolicyBatchReplay)}
+# the original lab's memories that later issues bring
+PLANNED_MEMORIES = {"Replay", "PrioritizedReplay", "OnPolicyCrossEntropy", "SILReplay",
+                    "SILPrioritizedReplay", "ImageReplay", "OnPolicyImageReplay"}
+
+__all__ = ["MEMORIES", "PLANNED_MEMORIES", "Memory", "MemorySpec", "OnPolicyReplay", "OnPolicyBatchReplay"]

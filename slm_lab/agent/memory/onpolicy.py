@@ -1,0 +1,124 @@
+"""On-policy memories (book ch. 2): experience is used for one update, then discarded.
+
+Both store batched transitions in preallocated numpy arrays laid out (time, env, ...), so the
+algorithm can compute returns along time for every env at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from slm_lab.agent.memory.base import Memory, MemorySpec
+
+KEYS = ("states", "actions", "rewards", "next_states", "terminateds", "truncateds")
+
+
+class OnPolicyBatchReplay(Memory):
+    """Trains every `training_frequency` vector steps on the whole batch, then clears.
+
+    Episodes may be cut at the batch's edges; `truncateds` marks nothing there, so returns
+    computed from such a batch treat its last step as the horizon (as the original lab did).
+    """
+
+    class Spec(MemorySpec):
+        pass
+
+    def __init__(self, memory_spec: MemorySpec, algorithm_spec, env):
+        super().__init__(memory_spec, algorithm_spec, env)
+        self.capacity = self._capacity(algorithm_spec)
+        self.num_envs = env.num_envs
+        self.buffers: dict[str, np.ndarray] | None = None  # made on the first update
+        self.head = 0
+
+    def _capacity(self, algorithm_spec) -> int:
+        return algorithm_spec.training_frequency
+
+    def _allocate(self, values: tuple[np.ndarray, ...], capacity: int) -> dict[str, np.ndarray]:
+        return {k: np.zeros((capacity, *np.shape(v)), dtype=_dtype(v)) for k, v in zip(KEYS, values)}
+
+    def update(self, state, action, reward, next_state, terminated, truncated) -> None:
+        values = (state, action, reward, next_state, terminated, truncated)
+        if self.buffers is None:
+            self.buffers = self._allocate(values, self.capacity)
+        for k, v in zip(KEYS, values):
+            self.buffers[k][self.head] = v
+        self.head += 1
+
+    @property
+    def ready(self) -> bool:
+        return self.head >= self.capacity
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """The stored steps as (T, num_envs, ...) tensors; clears the memory."""
+        batch = {k: torch.from_numpy(b[:self.head].copy()) for k, b in self.buffers.items()}
+        batch["dones"] = batch["terminateds"] | batch["truncateds"]
+        self.head = 0
+        return batch
+
+
+class OnPolicyReplay(OnPolicyBatchReplay):
+    """Episodic memory (book ch. 2, REINFORCE): trains once `training_frequency` episodes finished.
+
+    Each env fills its own column, so envs whose episodes end at different steps stay aligned.
+    At sampling, an env's unfinished episode is kept for the next batch; `valid` marks the steps
+    of finished episodes, the only ones whose Monte Carlo returns are known.
+    """
+
+    class Spec(MemorySpec):
+        pass
+
+    def _capacity(self, algorithm_spec) -> int:
+        self.training_frequency = algorithm_spec.training_frequency
+        self.finished = 0
+        return 1024
+
+    def update(self, state, action, reward, next_state, terminated, truncated) -> None:
+        values = (state, action, reward, next_state, terminated, truncated)
+        if self.buffers is None:
+            self.buffers = self._allocate(values, self.capacity)
+            self.heads = np.zeros(self.num_envs, dtype=np.int64)
+        if self.heads.max() >= self.capacity:
+            self._grow()
+        cols = np.arange(self.num_envs)
+        for k, v in zip(KEYS, values):
+            self.buffers[k][self.heads, cols] = v
+        self.heads += 1
+        self.finished += int(np.count_nonzero(terminated | truncated))
+
+    def _grow(self) -> None:
+        for k, b in self.buffers.items():
+            self.buffers[k] = np.concatenate([b, np.zeros_like(b)])
+        self.capacity *= 2
+
+    @property
+    def ready(self) -> bool:
+        return self.finished >= self.training_frequency
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """Finished episodes as (T, num_envs, ...) tensors with a `valid` mask; keeps the rest."""
+        length = int(self.heads.max())
+        dones = self.buffers["terminateds"][:length] | self.buffers["truncateds"][:length]
+        steps = np.arange(length)[:, None]
+        dones = dones & (steps < self.heads)  # rows past an env's head are stale
+        # an env's finished part ends at its last done; -1 when none finished
+        last_done = np.where(dones.any(0), length - 1 - np.argmax(dones[::-1], axis=0), -1)
+        batch = {k: torch.from_numpy(b[:length].copy()) for k, b in self.buffers.items()}
+        batch["dones"] = torch.from_numpy(dones)
+        batch["valid"] = torch.from_numpy(steps <= last_done)
+        self._keep_unfinished(last_done + 1)
+        return batch
+
+    def _keep_unfinished(self, starts: np.ndarray) -> None:
+        """Move each env's unfinished episode to the top of its column."""
+        for i in np.flatnonzero(starts):  # only envs that finished an episode move
+            tail = slice(starts[i], self.heads[i])
+            for b in self.buffers.values():
+                b[:self.heads[i] - starts[i], i] = b[tail, i]
+        self.heads -= starts
+        self.finished = 0
+
+
+def _dtype(value) -> np.dtype:
+    dtype = np.asarray(value).dtype
+    return np.float32 if dtype == np.float64 else dtype

@@ -1,0 +1,54 @@
+"""MetricsTracker: the rows of a session's dataframes, one per checkpoint (DESIGN.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from slm_lab.experiment.analysis import COLUMNS
+
+MA_WINDOW = 100  # total_reward_ma averages the last 100 checkpoint returns
+
+
+class MetricsTracker:
+    """Collects `train` rows (every log_frequency frames) and `eval` rows (every eval_frequency).
+
+    Rows are made only at checkpoints, so reading values that may sync a device is fine here.
+    """
+
+    def __init__(self, env, algorithm):
+        self.env, self.algorithm = env, algorithm
+        self.rows: dict[str, list[dict]] = {"train": [], "eval": []}
+        self._last = {"train": (0, 0.0), "eval": (0, 0.0)}  # (frame, wall_t) at the last row
+
+    def add_row(self, kind: str, total_reward: float | None = None) -> dict:
+        """Append a row of `kind` ('train' or 'eval'); `total_reward` overrides the env's."""
+        clock = self.env.clock
+        frame, wall_t = clock.frame, clock.wall_t
+        last_frame, last_wall = self._last[kind]
+        ret = self.env.total_reward if total_reward is None else total_reward
+        returns = [r["total_reward"] for r in self.rows[kind][-(MA_WINDOW - 1):]] + [ret]
+        row = {
+            "epi": clock.epi, "t": clock.t, "wall_t": wall_t, "opt_step": clock.opt_step,
+            "frame": frame, "fps": (frame - last_frame) / max(wall_t - last_wall, 1e-9),
+            "total_reward": ret, "total_reward_ma": _nanmean(returns),
+            "entropy_coef": np.nan, "explore_var": np.nan, "entropy": np.nan,
+            **self.algorithm.metrics(),
+        }
+        self.rows[kind].append(row)
+        self._last[kind] = (frame, wall_t)
+        return row
+
+    def df(self, kind: str) -> pd.DataFrame:
+        return pd.DataFrame(self.rows[kind], columns=COLUMNS)
+
+    def load_df(self, kind: str, df: pd.DataFrame) -> None:
+        """Continue from a saved dataframe (resume)."""
+        self.rows[kind] = df.to_dict("records")
+        if len(df):
+            self._last[kind] = (int(df["frame"].iloc[-1]), float(df["wall_t"].iloc[-1]))
+
+
+def _nanmean(values: list[float]) -> float:
+    finite = [v for v in values if v == v]
+    return float(np.mean(finite)) if finite else float("nan")

@@ -1,0 +1,93 @@
+"""The Net interface (DESIGN.md §1): a torch module with the lab's train_step."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+import torch
+from pydantic import Field, field_validator
+from torch import nn
+
+from slm_lab.agent.net import net_util
+from slm_lab.lib.error import LabError
+from slm_lab.spec.base import SpecModel
+
+
+class NetSpec(SpecModel):
+    """Keys every net type shares; each net's `Spec` adds its architecture keys.
+
+    optim_spec, loss_spec and lr_scheduler_spec are {"name": class, **kwargs}: checked
+    here, at spec-validation time, so a typo is reported before a run starts.
+    """
+
+    type: str
+    clip_grad_val: float | None = Field(None, gt=0)
+    loss_spec: dict[str, Any] = Field(default_factory=lambda: {"name": "MSELoss"})
+    optim_spec: dict[str, Any] | None = None
+    lr_scheduler_spec: dict[str, Any] | None = None
+    update_type: Literal["replace", "polyak"] = "replace"
+    update_frequency: int = Field(1, ge=1)
+    polyak_coef: float = Field(0.0, ge=0.0, le=1.0)  # weights the online net: see polyak_update
+    gpu: bool | Literal["auto"] = False
+    shared: bool = False
+    use_same_optim: bool = False
+    actor_optim_spec: dict[str, Any] | None = None
+    critic_optim_spec: dict[str, Any] | None = None
+
+    @field_validator("optim_spec", "actor_optim_spec", "critic_optim_spec")
+    @classmethod
+    def _check_optim(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
+        return net_util.check_optim_spec(v)
+
+    @field_validator("loss_spec")
+    @classmethod
+    def _check_loss(cls, v: dict[str, Any]) -> dict[str, Any]:
+        return net_util.check_loss_spec(v)
+
+    @field_validator("lr_scheduler_spec")
+    @classmethod
+    def _check_lr_scheduler(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
+        return net_util.check_lr_scheduler_spec(v)
+
+
+class Net(nn.Module):
+    """Base of the lab's nets: keeps the spec, picks the device, runs one optimiser step."""
+
+    Spec: ClassVar[type[NetSpec]] = NetSpec
+
+    def __init__(self, net_spec: NetSpec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
+        super().__init__()
+        self.net_spec = net_spec
+        self.in_dim = in_dim
+        self.out_dim = out_dim
+        self.clip_grad_val = net_spec.clip_grad_val
+        self.device = net_util.get_device(net_spec.gpu)
+
+    def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
+                   clock: Any, global_net: nn.Module | None = None) -> torch.Tensor:
+        """One gradient step on `loss`; returns the total grad norm before clipping (a tensor).
+
+        With `global_net` (Hogwild, A3C: Mnih et al. 2016) `optim` must be the global net's
+        optimiser: this worker's gradients are handed to the global parameters, the
+        optimiser steps them, and the worker pulls the updated weights back.
+        """
+        if global_net is not None and not _optimises(optim, global_net):
+            raise LabError("train_step with global_net needs the global net's optimiser")
+        self.zero_grad(set_to_none=True)
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = net_util.clip_grad_norm(self.parameters(), self.clip_grad_val)
+        if global_net is not None:
+            net_util.push_grads(self, global_net)
+        optim.step()
+        if global_net is not None:
+            net_util.copy(global_net, self)
+        lr_scheduler.step()
+        clock.tick_opt()
+        return grad_norm
+
+
+def _optimises(optim: torch.optim.Optimizer, net: nn.Module) -> bool:
+    """Whether optim holds net's first parameter: a cheap guard against passing the local optim."""
+    first = next(net.parameters())
+    return any(p is first for group in optim.param_groups for p in group["params"])

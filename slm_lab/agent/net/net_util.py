@@ -1,0 +1,270 @@
+"""Net building blocks: activations, init, optimisers, lr schedulers, losses, target updates, I/O.
+
+The `check_*` functions validate spec dicts when the spec is loaded (pydantic turns their
+ValueError into a SpecError naming the key); the `get_*` functions build the torch objects.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import os
+from collections.abc import Iterable
+from typing import Any
+
+import torch
+from torch import nn
+from torch.optim import lr_scheduler as lr_sched
+
+from slm_lab.lib.error import LabError, did_you_mean
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "relu": nn.ReLU, "selu": nn.SELU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid,
+    "leakyrelu": nn.LeakyReLU, "leaky_relu": nn.LeakyReLU, "elu": nn.ELU, "gelu": nn.GELU,
+    "softplus": nn.Softplus, "silu": nn.SiLU, "mish": nn.Mish,
+    "none": nn.Identity, "linear": nn.Identity, "identity": nn.Identity,
+}
+# activation name -> nonlinearity understood by nn.init.calculate_gain / kaiming
+GAIN_NONLINEARITY = {"relu": "relu", "selu": "selu", "tanh": "tanh", "sigmoid": "sigmoid",
+                     "leakyrelu": "leaky_relu", "leaky_relu": "leaky_relu"}
+
+
+def _classes(module: Any, base: type) -> dict[str, type]:
+    return {n: c for n, c in vars(module).items()
+            if isinstance(c, type) and issubclass(c, base) and c is not base and n[0] != "_"}
+
+
+# Hogwild's shared-state optimisers (A3C) run as their torch base class until Hogwild lands
+OPTIMS = {**_classes(torch.optim, torch.optim.Optimizer),
+          "GlobalAdam": torch.optim.Adam, "GlobalRMSprop": torch.optim.RMSprop}
+LOSSES = {n: c for n, c in _classes(nn, nn.Module).items() if n.endswith("Loss")}
+# schedulers whose arguments a spec file cannot give (callables, schedulers, metrics to step())
+_NO_SPEC_SCHEDULERS = {"LambdaLR", "MultiplicativeLR", "SequentialLR", "ChainedScheduler",
+                       "ReduceLROnPlateau"}
+SCHEDULERS = {n: c for n, c in _classes(lr_sched, lr_sched.LRScheduler).items()
+              if n not in _NO_SPEC_SCHEDULERS}
+LINEAR_TO_ZERO = "LinearToZero"  # the lab's own: lr * max(0, 1 - clock.frame / frame)
+
+
+class NoOpLRScheduler:
+    """Stands in when lr_scheduler_spec is null, so train_step can always call step()."""
+
+    def __init__(self, optim: torch.optim.Optimizer):
+        self.optim = optim
+
+    def step(self) -> None:
+        pass
+
+    def get_last_lr(self) -> list[float]:
+        return [group["lr"] for group in self.optim.param_groups]
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
+# --- spec validation (ValueError: pydantic reports it at the key) ---
+
+
+def _resolve(kind: str, name: str, table: dict[str, type]) -> str:
+    """The table's spelling of `name`, matched case-insensitively like the original lab."""
+    by_lower = {n.lower(): n for n in table}
+    if name.lower() not in by_lower:
+        raise ValueError(f"unknown {kind} '{name}'{did_you_mean(name, table)}")
+    return by_lower[name.lower()]
+
+
+def _check_kwargs(kind: str, name: str, params: dict[str, bool], kwargs: Iterable[str]) -> None:
+    """Every kwarg is a parameter and every required parameter is given; params: name -> required."""
+    for k in kwargs:
+        if k not in params:
+            raise ValueError(f"{kind} '{name}' has no parameter '{k}'{did_you_mean(k, params)}; "
+                             f"its parameters: {sorted(params)}")
+    missing = [p for p, required in params.items() if required and p not in kwargs]
+    if missing:
+        raise ValueError(f"{kind} '{name}' needs parameter(s) {missing}")
+
+
+def _init_params(cls: type, skip: int) -> dict[str, bool] | None:
+    """cls.__init__'s parameters after self and `skip` positional ones; None if it takes **kwargs."""
+    params = list(inspect.signature(cls.__init__).parameters.values())[1 + skip:]
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return {p.name: p.default is p.empty for p in params if p.kind is not p.VAR_POSITIONAL}
+
+
+def _check_class_spec(kind: str, spec: dict[str, Any], table: dict[str, type],
+                      skip: int) -> dict[str, Any]:
+    """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling."""
+    if "name" not in spec:
+        raise ValueError(f"{kind} spec needs a 'name', got {spec}")
+    name = _resolve(kind, spec["name"], table)
+    params = _init_params(table[name], skip)
+    if params is not None:
+        _check_kwargs(kind, name, params, [k for k in spec if k != "name"])
+    return {**spec, "name": name}
+
+
+def check_optim_spec(spec: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Validate {"name": torch.optim class (or GlobalAdam/GlobalRMSprop), **its kwargs}."""
+    return None if spec is None else _check_class_spec("optimizer", spec, OPTIMS, skip=1)
+
+
+def check_loss_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """Validate {"name": torch.nn loss class, **its kwargs}."""
+    return _check_class_spec("loss", spec, LOSSES, skip=0)
+
+
+def check_lr_scheduler_spec(spec: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Validate {"name": torch.optim.lr_scheduler class or 'LinearToZero', **its kwargs}."""
+    if not spec:
+        return None
+    if spec.get("name") == LINEAR_TO_ZERO:
+        _check_kwargs("lr_scheduler", LINEAR_TO_ZERO, {"frame": True},
+                      [k for k in spec if k != "name"])
+        return spec
+    return _check_class_spec("lr_scheduler", spec, SCHEDULERS, skip=1)
+
+
+def check_activation(name: str | None) -> str | None:
+    if name is not None and name.lower() not in ACTIVATIONS:
+        raise ValueError(f"unknown activation '{name}'{did_you_mean(name.lower(), ACTIVATIONS)}; "
+                         f"options: {sorted(ACTIVATIONS)}")
+    return name
+
+
+def check_init_fn(name: str | None) -> str | None:
+    """An in-place torch.nn.init function name such as 'orthogonal_'."""
+    choices = [n for n in vars(nn.init) if n.endswith("_") and not n.startswith("_")]
+    if name is not None and name not in choices:
+        raise ValueError(f"unknown init_fn '{name}'{did_you_mean(name, choices)}")
+    return name
+
+
+# --- building ---
+
+
+def get_activation(name: str | None) -> nn.Module:
+    """An activation layer by case-insensitive name; None or 'none' is the identity."""
+    return ACTIVATIONS[(check_activation(name) or "none").lower()]()
+
+
+def get_device(gpu: bool | str) -> torch.device:
+    """cuda when the spec asks for it (True or 'auto') and one is present, else cpu."""
+    return torch.device("cuda" if gpu and torch.cuda.is_available() else "cpu")
+
+
+def init_params(module: nn.Module, init_fn: str, activation: str | None = None) -> None:
+    """Initialise every Linear/Conv weight with nn.init.`init_fn` and zero its bias.
+
+    As in the original lab, orthogonal/xavier get the gain of the hidden activation and
+    kaiming its nonlinearity (activations torch has no gain for use gain 1).
+    """
+    fn = getattr(nn.init, check_init_fn(init_fn))
+    nonlinearity = GAIN_NONLINEARITY.get((activation or "").lower(), "linear")
+    if "kaiming" in init_fn:
+        kwargs = {"nonlinearity": nonlinearity if "relu" in nonlinearity else "linear"}
+    elif "orthogonal" in init_fn or "xavier" in init_fn:
+        kwargs = {"gain": nn.init.calculate_gain(nonlinearity)}
+    else:
+        kwargs = {}
+    for m in module.modules():
+        if isinstance(m, (nn.Linear, nn.modules.conv._ConvNd)):
+            fn(m.weight, **kwargs)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+
+
+def get_optim(net_or_params: nn.Module | torch.Tensor | Iterable[torch.Tensor],
+              optim_spec: dict[str, Any]) -> torch.optim.Optimizer:
+    """The optimiser of optim_spec over a net's parameters, one tensor (SAC's log alpha), or a list."""
+    spec = check_optim_spec(optim_spec)
+    if isinstance(net_or_params, nn.Module):
+        params = net_or_params.parameters()
+    elif isinstance(net_or_params, torch.Tensor):
+        params = [net_or_params]
+    else:
+        params = net_or_params
+    return OPTIMS[spec["name"]](params, **{k: v for k, v in spec.items() if k != "name"})
+
+
+def get_lr_scheduler(optim: torch.optim.Optimizer, lr_scheduler_spec: dict[str, Any] | None,
+                     clock: Any = None) -> Any:
+    """The lr scheduler of the spec (NoOpLRScheduler for null), stepped once per train_step.
+
+    'LinearToZero' {"frame": F} scales lr by max(0, 1 - clock.frame / F): it reads the clock,
+    so it is right however often it is stepped and after a resume.
+    """
+    spec = check_lr_scheduler_spec(lr_scheduler_spec)
+    if spec is None:
+        return NoOpLRScheduler(optim)
+    if spec["name"] == LINEAR_TO_ZERO:
+        if clock is None:
+            raise LabError("lr_scheduler 'LinearToZero' needs the env clock")
+        frame = float(spec["frame"])
+        return lr_sched.LambdaLR(optim, lambda _: max(0.0, 1.0 - clock.frame / frame))
+    return SCHEDULERS[spec["name"]](optim, **{k: v for k, v in spec.items() if k != "name"})
+
+
+def get_loss_fn(loss_spec: dict[str, Any]) -> nn.Module:
+    """The torch.nn loss of loss_spec, e.g. {"name": "SmoothL1Loss"} (Huber, used by DQN)."""
+    spec = check_loss_spec(loss_spec)
+    return LOSSES[spec["name"]](**{k: v for k, v in spec.items() if k != "name"})
+
+
+# --- training helpers ---
+
+
+def clip_grad_norm(params: Iterable[torch.Tensor], max_norm: float | None) -> torch.Tensor:
+    """Total 2-norm of the gradients before clipping (a tensor: no device sync); clip if max_norm."""
+    params = [p for p in params if p.grad is not None]
+    if max_norm is not None:
+        return nn.utils.clip_grad_norm_(params, max_norm)
+    return nn.utils.get_total_norm([p.grad for p in params])
+
+
+def push_grads(src: nn.Module, dst: nn.Module) -> None:
+    """Hand src's gradients to dst's parameters (Hogwild: a worker's grads to the global net)."""
+    for s, d in zip(src.parameters(), dst.parameters()):
+        d.grad = s.grad
+
+
+def copy(src: nn.Module, dst: nn.Module) -> None:
+    """dst <- src: parameters and buffers (hard target-net update), across devices too."""
+    dst.load_state_dict(src.state_dict())
+
+
+@torch.no_grad()
+def polyak_update(src: nn.Module, dst: nn.Module, coef: float) -> None:
+    """Soft target update dst <- coef * src + (1 - coef) * dst over parameters.
+
+    `coef` weights the SOURCE (online) net, as in the original lab, where
+    net_util.polyak_update(net, target_net, net.polyak_coef) computes
+    target <- polyak_coef * net + (1 - polyak_coef) * target: SAC's tau = 0.005 moves the
+    target slowly; coef 1 is a hard copy, 0 leaves the target unchanged.
+    """
+    for s, d in zip(src.parameters(), dst.parameters()):
+        d.lerp_(s, coef)
+
+
+# --- checkpoints ---
+
+
+def save(obj: Any, path: str) -> None:
+    """torch.save obj.state_dict() (net, optimiser or scheduler) atomically: temp file, rename."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    torch.save(obj.state_dict(), tmp)
+    os.replace(tmp, path)
+
+
+def load(obj: Any, path: str) -> None:
+    """Load what save wrote into obj; weights_only=True so a checkpoint cannot run code."""
+    obj.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+
+
+def flat_dim(in_dim: int | tuple[int, ...]) -> int:
+    """Number of input features of an int dim or a shape tuple."""
+    return math.prod(in_dim) if isinstance(in_dim, (tuple, list, torch.Size)) else int(in_dim)

@@ -1,0 +1,84 @@
+"""The `slm-lab` command line (typer). Bad input ends with one clear line and exit code 2."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from slm_lab.lib import logger
+from slm_lab.lib.error import LabError
+
+log = logger.get_logger(__name__)
+DEMO = ("demo.json", "reinforce_cartpole", "train")
+
+app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
+    "SLM Lab: modular deep reinforcement learning (Foundations of Deep Reinforcement Learning).\n\n"
+    "Examples:\n\n"
+    "  slm-lab run                      # the demo: REINFORCE learns CartPole in minutes\n\n"
+    "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
+    "  slm-lab run benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
+    "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000"))
+
+
+@app.command(help="Run SPEC_NAME from SPEC_FILE in MODE (dev or train). No arguments: the demo.")
+def run(
+    spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
+    spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
+    mode: str = typer.Argument("train", help="dev (1 session, ≤10k frames, verbose) or train (one Trial)"),
+    sets: list[str] = typer.Option([], "--set", "-s", help="fill a ${var} in the spec: --set var=value (repeatable)"),
+) -> None:
+    if spec_file is None:
+        spec_file, spec_name, mode = DEMO
+        log.info("no spec given: running the demo (REINFORCE on CartPole); see `slm-lab run --help`")
+    elif spec_name is None:
+        raise LabError("give SPEC_NAME after SPEC_FILE (or no arguments for the demo)")
+    from slm_lab.experiment.lab import run_lab
+
+    run_lab(spec_file, spec_name, mode, _parse_sets(sets))
+
+
+@app.command("random-baseline", help="Measure random-policy returns of envs into the lab's baseline table.")
+def random_baseline(
+    env_ids: list[str] = typer.Argument(..., help="gymnasium ids, e.g. CartPole-v1 ALE/Pong-v5"),
+    episodes: int = typer.Option(100, help="episodes per env"),
+    seed: int = typer.Option(0, help="seed of the first episode"),
+) -> None:
+    from slm_lab.experiment.random_baseline import update_table
+
+    for env_id, row in update_table(env_ids, episodes, seed).items():
+        if env_id in env_ids:
+            typer.echo(f"{env_id}: mean {row['mean']:.3f} std {row['std']:.3f} over {row['episodes']} episodes")
+
+
+def _parse_sets(sets: list[str]) -> dict[str, str]:
+    pairs = {}
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise LabError(f"--set expects key=value, got '{item}'")
+        pairs[key] = value
+    return pairs
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: user errors print one line and exit 2; bugs keep their traceback."""
+    try:
+        app(args=argv, standalone_mode=False)
+    except LabError as err:
+        typer.echo(f"slm-lab: error: {err}", err=True)
+        sys.exit(err.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("slm-lab: interrupted", err=True)
+        sys.exit(130)
+    except Exception as err:
+        import click
+
+        if isinstance(err, click.ClickException):
+            err.show()
+            sys.exit(2)
+        raise
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The lab's metrics (book ch. 11; DESIGN.md §5) as pure functions of checkpoint series.
+
+Per session, over eval checkpoints i with return R_i and a random-policy baseline R_rand:
+    strength_i = R_i - R_rand
+    strength = mean_i strength_i, max_strength, final_strength
+    sample_efficiency = Σ_i (strength_i / frame_i) / Σ_i strength_i   (opt_step_i for training)
+    stability = 1 - |Σ_{i<N} min(strength_{i+1} - strength_i, 0) / Σ_{i<N} strength_i|
+Per trial, over sessions j: the session means, plus
+    consistency = 1 - 2 Σ_i std_j(strength_ij) / Σ_i mean_j(strength_ij)
+
+Formulas follow the original SLM Lab (kengz/SLM-Lab, slm_lab/experiment/analysis.py).
+Undefined values (a zero denominator, too few checkpoints) are nan, never an exception or inf.
+Graphs live in slm_lab/lib/plot.py and are re-exported here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from slm_lab.lib.plot import plot_multi_trial, plot_session, plot_trial
+
+__all__ = [
+    "COLUMNS", "SESSION_METRICS", "TRIAL_METRICS",
+    "calc_strength", "calc_efficiency", "calc_stability", "calc_consistency",
+    "calc_session_metrics", "calc_trial_metrics",
+    "plot_session", "plot_trial", "plot_multi_trial",
+]
+
+# columns of the session dataframes (info/*_session_df_{train|eval}.csv); one row per checkpoint
+COLUMNS = [
+    "epi", "t", "wall_t", "opt_step", "frame", "fps", "total_reward", "total_reward_ma",
+    "loss", "lr", "explore_var", "entropy_coef", "entropy", "grad_norm",
+]
+SESSION_METRICS = [
+    "frame", "total_reward_ma", "final_return", "strength", "max_strength", "final_strength",
+    "sample_efficiency", "training_efficiency", "stability",
+]
+TRIAL_METRICS = [*SESSION_METRICS, "consistency", "num_sessions"]
+
+
+def _ratio(num: float, den: float) -> float:
+    """num / den, or nan where the denominator makes the metric undefined."""
+    if den == 0 or not np.isfinite(den):
+        return float("nan")
+    return float(num / den)
+
+
+def calc_strength(returns: Sequence[float] | np.ndarray, random_return: float) -> np.ndarray:
+    """Strength at each checkpoint: strength_i = R_i - R_rand (0 for a random agent)."""
+    return np.asarray(returns, dtype=float) - float(random_return)
+
+
+def calc_efficiency(strengths: Sequence[float] | np.ndarray, ts: Sequence[float] | np.ndarray) -> float:
+    """Σ(strength_i / t_i) / Σ strength_i: high when strength comes early in t (frame or opt_step).
+
+    Checkpoints at t = 0 (e.g. before the first optimisation step) are left out of the
+    numerator, as in the original, since strength / 0 carries no information.
+    """
+    strengths, ts = np.asarray(strengths, dtype=float), np.asarray(ts, dtype=float)
+    if strengths.size == 0:
+        return float("nan")
+    at_t = ts != 0
+    return _ratio(np.sum(strengths[at_t] / ts[at_t]), np.sum(strengths))
+
+
+def calc_stability(strengths: Sequence[float] | np.ndarray) -> float:
+    """1 - |Σ min(strength_{i+1} - strength_i, 0) / Σ strength_i|: 1 when strength never drops.
+
+    Both sums run over i = 0..N-2 (each checkpoint that has a successor), as in the original.
+    """
+    strengths = np.asarray(strengths, dtype=float)
+    if strengths.size < 2:
+        return float("nan")
+    drops = np.minimum(np.diff(strengths), 0.0)
+    ratio = _ratio(np.sum(drops), np.sum(strengths[:-1]))
+    return 1.0 - abs(ratio)
+
+
+def calc_consistency(strength_series_list: Sequence[Sequence[float] | np.ndarray]) -> float:
+    """1 - 2 Σ_i std_j(strength_ij) / Σ_i mean_j(strength_ij) over sessions j at checkpoints i.
+
+    std and mean are taken across sessions at each checkpoint (sample std, ddof=1, as pandas in
+    the original); series are truncated to the shortest. nan for fewer than two sessions, where
+    a spread across sessions is undefined.
+    """
+    series = [np.asarray(s, dtype=float) for s in strength_series_list]
+    if len(series) < 2:
+        return float("nan")
+    length = min(s.size for s in series)
+    if length == 0:
+        return float("nan")
+    table = np.stack([s[:length] for s in series])  # (sessions, checkpoints)
+    ratio = _ratio(np.sum(table.std(axis=0, ddof=1)), np.sum(table.mean(axis=0)))
+    return 1.0 - 2.0 * ratio
+
+
+def _last(series: pd.Series) -> float:
+    return float(series.iloc[-1]) if len(series) else float("nan")
+
+
+def _returns_rows(df: pd.DataFrame) -> pd.DataFrame:
+    """Checkpoints with a return: before any episode finishes total_reward is nan."""
+    return df[df["total_reward"].notna()]
+
+
+def calc_session_metrics(eval_df: pd.DataFrame, random_return: float) -> dict[str, float]:
+    """A session's scalar metrics (SESSION_METRICS) from its eval checkpoint dataframe.
+
+    `frame` and `total_reward_ma` are the last row's; the strength metrics use only the rows
+    that have a return. All values are Python floats, nan where undefined.
+    """
+    rows = _returns_rows(eval_df)
+    strengths = calc_strength(rows["total_reward"], random_return)
+    has_data = strengths.size > 0
+    return {
+        "frame": _last(eval_df["frame"]),
+        "total_reward_ma": _last(eval_df["total_reward_ma"]),
+        "final_return": _last(rows["total_reward"]),
+        "strength": float(strengths.mean()) if has_data else float("nan"),
+        "max_strength": float(strengths.max()) if has_data else float("nan"),
+        "final_strength": float(strengths[-1]) if has_data else float("nan"),
+        "sample_efficiency": calc_efficiency(strengths, rows["frame"]),
+        "training_efficiency": calc_efficiency(strengths, rows["opt_step"]),
+        "stability": calc_stability(strengths),
+    }
+
+
+def _strength_series(df: pd.DataFrame, strength: float) -> np.ndarray:
+    """A session's strength_i recovered from its returns and mean strength.
+
+    strength_i = R_i - R_rand and strength = mean(R) - R_rand, so strength_i = R_i - mean(R) +
+    strength: the trial needs no random baseline of its own.
+    """
+    returns = _returns_rows(df)["total_reward"].to_numpy(dtype=float)
+    if returns.size == 0:
+        return returns
+    return returns - returns.mean() + strength
+
+
+def calc_trial_metrics(session_metrics: list[dict], session_dfs: list[pd.DataFrame]) -> dict[str, float]:
+    """A trial's metrics (TRIAL_METRICS): each session metric's mean over sessions, consistency.
+
+    Means skip sessions where a metric is nan (nan only if it is nan in every session).
+    `session_dfs` are the sessions' eval dataframes, in the order of `session_metrics`.
+    """
+    if not session_metrics or len(session_metrics) != len(session_dfs):
+        raise ValueError(f"need one eval dataframe per session metrics dict, got "
+                         f"{len(session_metrics)} metrics and {len(session_dfs)} dataframes")
+    means = pd.DataFrame(session_metrics, columns=SESSION_METRICS).astype(float).mean()
+    strength_series = [_strength_series(df, m["strength"]) for m, df in zip(session_metrics, session_dfs)]
+    return {
+        **{key: float(means[key]) for key in SESSION_METRICS},
+        "consistency": calc_consistency(strength_series),
+        "num_sessions": len(session_metrics),
+    }

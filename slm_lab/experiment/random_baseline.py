@@ -1,0 +1,68 @@
+"""Random-policy returns per env: the baseline that strength subtracts (book ch. 11).
+
+The lab ships `slm_lab/spec/_random_baseline.json`, written by `slm-lab random-baseline`; an
+env missing from it is measured on the fly (and logged), never typed in by hand.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from slm_lab.lib import logger, util
+
+log = logger.get_logger(__name__)
+TABLE = Path(__file__).resolve().parents[1] / "spec" / "_random_baseline.json"
+MAX_EPISODE_STEPS = 108_000  # the usual cap of an Atari game (30 min at 60 Hz)
+
+
+def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> dict:
+    """Mean and std of the undiscounted return of a uniform random policy over `episodes`."""
+    _register_ale()
+    env = gym.make(env_id)
+    env.action_space.seed(seed)
+    returns = np.zeros(episodes)
+    for epi in range(episodes):
+        env.reset(seed=seed + epi)
+        for _ in range(MAX_EPISODE_STEPS):
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            returns[epi] += reward
+            if terminated or truncated:
+                break
+    env.close()
+    return {"mean": float(returns.mean()), "std": float(returns.std()), "episodes": episodes}
+
+
+@functools.cache
+def _table() -> dict:
+    return util.read_json(TABLE) if TABLE.exists() else {}
+
+
+@functools.cache
+def get_random_baseline(env_id: str) -> float:
+    """The random-policy mean return of `env_id`: from the shipped table, else measured now."""
+    if env_id in _table():
+        return _table()[env_id]["mean"]
+    log.warning(f"{env_id} is not in {TABLE.name}; measuring its random baseline over 20 episodes")
+    return compute_random_baseline(env_id, episodes=20)["mean"]
+
+
+def update_table(env_ids: list[str], episodes: int, seed: int = 0) -> dict:
+    """Measure each env and write the merged table back to the package's spec folder."""
+    table = dict(_table())
+    for env_id in env_ids:
+        table[env_id] = compute_random_baseline(env_id, episodes, seed)
+        log.info(f"{env_id}: {table[env_id]}")
+        util.atomic_write_json(TABLE, dict(sorted(table.items())))
+    _table.cache_clear()
+    get_random_baseline.cache_clear()
+    return table
+
+
+def _register_ale() -> None:
+    import ale_py
+
+    gym.register_envs(ale_py)

@@ -1,0 +1,70 @@
+"""Old Gym env ids → current gymnasium ids, checked against gymnasium's registry."""
+
+from __future__ import annotations
+
+import functools
+import re
+
+from slm_lab.lib.error import SpecError, did_you_mean
+from slm_lab.lib.logger import get_logger
+
+logger = get_logger(__name__)
+
+# CartPole-v0 is kept on purpose: the book's results depend on its 200-step cap.
+ENV_ID_MAP = {
+    "Pendulum-v0": "Pendulum-v1",
+    "LunarLander-v2": "LunarLander-v3",
+    "LunarLanderContinuous-v2": "LunarLanderContinuous-v3",
+    "BipedalWalker-v2": "BipedalWalker-v3",
+    "BipedalWalkerHardcore-v2": "BipedalWalkerHardcore-v3",
+    "CarRacing-v0": "CarRacing-v3",
+    "CarRacing-v1": "CarRacing-v3",
+    "CarRacing-v2": "CarRacing-v3",
+}
+MUJOCO_ENVS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
+               "InvertedPendulum", "Pusher", "Reacher", "Swimmer", "Walker2d")
+_OLD_MUJOCO = re.compile(rf"({'|'.join(MUJOCO_ENVS)})-v[0-4]")
+
+
+@functools.cache
+def registered_env_ids() -> frozenset[str]:
+    """All ids gymnasium knows, Atari (ale-py) included."""
+    import gymnasium
+
+    try:
+        import ale_py
+
+        gymnasium.register_envs(ale_py)
+    except ImportError:  # without ale-py only Atari ids are missing, reported as unknown
+        pass
+    return frozenset(gymnasium.envs.registry)
+
+
+def is_entry_point(env_name: str) -> bool:
+    """`package.module:ClassName` names a custom env class, not a registry id."""
+    return ":" in env_name
+
+
+def map_env_id(env_id: str) -> str:
+    """The current gymnasium id for `env_id`; logs when it changes, SpecError when unregistered."""
+    if is_entry_point(env_id):
+        return env_id
+    mujoco = _OLD_MUJOCO.fullmatch(env_id)
+    new_id = f"{mujoco.group(1)}-v5" if mujoco else ENV_ID_MAP.get(env_id, env_id)
+    registry = registered_env_ids()
+    if new_id not in registry:
+        raise SpecError(f"unknown env id '{env_id}'{did_you_mean(new_id, registry)}", key_path="env.name")
+    if new_id != env_id:
+        logger.info(f"env id {env_id} mapped to {new_id}")
+    return new_id
+
+
+def map_spec_env_ids(spec: dict) -> dict:
+    """The canonical dict with env.name mapped, and env names in `env.name` search lists too."""
+    env = spec.get("env")
+    if isinstance(env, dict) and isinstance(env.get("name"), str):
+        env["name"] = map_env_id(env["name"])
+    for key, values in spec.get("search", {}).items():
+        if key.rpartition("__")[0] == "env.name" and isinstance(values, list):
+            spec["search"][key] = [map_env_id(v) if isinstance(v, str) else v for v in values]
+    return spec

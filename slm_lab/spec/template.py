@@ -1,0 +1,96 @@
+"""`${var}` templating of spec values (CLI `--set k=v`) and the book's `spec_params` fan-out."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import re
+from typing import Any
+
+from slm_lab.lib.error import SpecError
+
+PLACEHOLDER = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)\}")
+_INT = re.compile(r"[+-]?\d+")
+_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+_CONSTANTS = {"true": True, "false": False, "null": None, "none": None, "~": None}
+
+
+def parse_set_value(text: str) -> Any:
+    """A `--set` string as a scalar: int, float (incl. '1e-3', which PyYAML leaves a str),
+    bool, None, else the string itself."""
+    stripped = text.strip()
+    if _INT.fullmatch(stripped):
+        return int(stripped)
+    if _FLOAT.fullmatch(stripped):
+        return float(stripped)
+    return _CONSTANTS[stripped.lower()] if stripped.lower() in _CONSTANTS else text
+
+
+def _path(parent: str, key: str | int) -> str:
+    if isinstance(key, int):
+        return f"{parent}[{key}]"
+    return f"{parent}.{key}" if parent else str(key)
+
+
+def _fill(obj: Any, typed: dict[str, Any], text: dict[str, str]) -> Any:
+    if isinstance(obj, dict):
+        return {k: _fill(v, typed, text) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_fill(v, typed, text) for v in obj]
+    if not isinstance(obj, str):
+        return obj
+    whole = PLACEHOLDER.fullmatch(obj)
+    if whole and whole.group(1) in typed:
+        return copy.deepcopy(typed[whole.group(1)])
+    return PLACEHOLDER.sub(lambda m: text.get(m.group(1), m.group(0)), obj)
+
+
+def find_placeholders(obj: Any, parent: str = "") -> list[tuple[str, str]]:
+    """(key path, var) of every `${var}` left in the values of `obj`."""
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif isinstance(obj, list):
+        items = enumerate(obj)
+    else:
+        return [(parent, m.group(1)) for m in PLACEHOLDER.finditer(obj)] if isinstance(obj, str) else []
+    return [hit for k, v in items for hit in find_placeholders(v, _path(parent, k))]
+
+
+def _check_filled(spec: dict, spec_params: dict[str, list]) -> None:
+    for key_path, var in find_placeholders(spec):
+        hint = ""
+        if var in spec_params:
+            values = ", ".join(str(v) for v in spec_params[var])
+            hint = f"; this spec's spec_params list: {values}"
+        raise SpecError(f"'${{{var}}}' is not filled: pass --set {var}=VALUE{hint}", key_path=key_path)
+
+
+def fill_templates(raw_spec: dict, sets: dict[str, str] | None = None) -> dict:
+    """`raw_spec` with `${var}` filled from `sets`; a value that is exactly "${var}" gets the typed
+    value. Any placeholder left is a SpecError. `spec_params` is kept out of the filling."""
+    sets = sets or {}
+    spec_params = raw_spec.get("spec_params") or {}
+    body = {k: v for k, v in raw_spec.items() if k != "spec_params"}
+    typed = {k: parse_set_value(v) for k, v in sets.items()}
+    filled = _fill(body, typed, dict(sets))
+    _check_filled(filled, spec_params)
+    return filled
+
+
+def expand_spec_params(raw_spec: dict) -> list[dict]:
+    """One filled spec per combination of the book's `spec_params` lists (their product);
+    a spec without `spec_params` gives itself. `spec_params` is dropped from each."""
+    spec_params = raw_spec.get("spec_params") or {}
+    body = {k: v for k, v in raw_spec.items() if k != "spec_params"}
+    for var, values in spec_params.items():
+        if not isinstance(values, list) or not values:
+            raise SpecError(f"expected a non-empty list of values, got {values!r}",
+                            key_path=f"spec_params.{var}")
+    names = list(spec_params)
+    specs = []
+    for combo in itertools.product(*(spec_params[n] for n in names)):
+        typed = dict(zip(names, combo))
+        filled = _fill(body, typed, {k: str(v) for k, v in typed.items()})
+        _check_filled(filled, spec_params)
+        specs.append(filled)
+    return specs

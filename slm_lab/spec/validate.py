@@ -1,0 +1,295 @@
+"""The typed canonical spec, validation with precise errors, and `load_spec` (the whole pipeline)."""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import re
+import types
+import typing
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, Union
+
+from pydantic import BaseModel, SerializeAsAny, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from slm_lab.lib.error import SpecError, did_you_mean
+from slm_lab.spec.base import SpecModel
+from slm_lab.spec.env_ids import map_spec_env_ids
+from slm_lab.spec.loader import read_spec_file, resolve_spec_path, select_spec
+from slm_lab.spec.normalize import normalize_spec
+from slm_lab.spec.sections import EnvSpec, MetaSpec
+from slm_lab.spec.template import fill_templates
+
+# kind → (registry module, registry, planned names, the key naming the class)
+_COMPONENTS = {
+    "algorithm": ("slm_lab.agent.algorithm", "ALGORITHMS", "PLANNED_ALGORITHMS", "name"),
+    "memory": ("slm_lab.agent.memory", "MEMORIES", "PLANNED_MEMORIES", "name"),
+    "net": ("slm_lab.agent.net", "NETS", "PLANNED_NETS", "type"),
+}
+_FIELD_KIND = {"algorithm": "algorithm", "memory": "memory", "net": "net", "critic_net": "net"}
+
+
+def _registry(kind: str) -> tuple[dict[str, type], set[str]]:
+    # imported here: the agent packages import slm_lab.spec.base, so a top-level import would cycle
+    module_name, registry, planned, _ = _COMPONENTS[kind]
+    module = importlib.import_module(module_name)
+    return getattr(module, registry, {}), set(getattr(module, planned, set()))
+
+
+def component_class(kind: str, name: Any) -> type:
+    """The class that `agent.<kind>` names; a ValueError-like pydantic error otherwise."""
+    classes, planned = _registry(kind)
+    if isinstance(name, str) and name in classes:
+        return classes[name]
+    implemented = ", ".join(sorted(classes)) or "none"
+    if name in planned:
+        msg = f"{kind} '{name}' is not implemented yet (implemented: {implemented})"
+    else:
+        msg = f"unknown {kind} '{name}'{did_you_mean(str(name), classes)}; implemented: {implemented}"
+    raise PydanticCustomError("spec_component", msg)
+
+
+def _component_spec_class(kind: str, value: dict) -> type[BaseModel]:
+    key = _COMPONENTS[kind][3]
+    if key not in value:
+        raise PydanticCustomError("missing", f"missing required key '{key}'")
+    return component_class(kind, value[key]).Spec
+
+
+class AgentSpec(SpecModel):
+    """One agent: a label, and the specs of the algorithm, memory and net classes it names."""
+
+    name: str
+    algorithm: SerializeAsAny[SpecModel]
+    memory: SerializeAsAny[SpecModel]
+    net: SerializeAsAny[SpecModel] | None
+    critic_net: SerializeAsAny[SpecModel] | None = None
+
+    @field_validator("algorithm", "memory", "net", "critic_net", mode="before")
+    @classmethod
+    def _by_class(cls, value: Any, info) -> Any:
+        """Validate a component dict by the `Spec` of the class it names."""
+        if not isinstance(value, dict):
+            return value
+        kind = _FIELD_KIND[info.field_name]
+        if kind == "net" and not value:  # the book's Random agent has "net": {}
+            return None
+        return _component_spec_class(kind, value).model_validate(value)
+
+    @model_validator(mode="after")
+    def _net_if_needed(self) -> AgentSpec:
+        classes, _ = _registry("algorithm")
+        algorithm = classes.get(getattr(self.algorithm, "name", None))
+        if self.net is None and getattr(algorithm, "net_names", ()):
+            raise PydanticCustomError(
+                "spec_component", f"algorithm '{self.algorithm.name}' needs a net (agent.net.type)")
+        return self
+
+
+class Spec(SpecModel):
+    """The canonical spec: what a run is made from and what is saved to its folder."""
+
+    name: str
+    agent: AgentSpec
+    env: EnvSpec
+    meta: MetaSpec
+    search: dict[str, Any] = {}
+    spec_file: str | None = None
+
+
+# ---- pydantic errors → key path and a plain message ----
+
+def _unwrap_optional(ann: Any) -> Any:
+    if typing.get_origin(ann) is typing.Annotated:
+        ann = typing.get_args(ann)[0]
+    args = [a for a in typing.get_args(ann) if a is not type(None)]
+    is_union = typing.get_origin(ann) in (Union, types.UnionType)
+    return _unwrap_optional(args[0]) if is_union and len(args) == 1 else ann
+
+
+def _union_member(ann: Any, tag: str) -> Any:
+    """The member of a union that pydantic's loc tag names ('ScheduleSpec', 'list[int]', 'float')."""
+    for member in typing.get_args(ann):
+        origin = typing.get_origin(member)
+        if isinstance(member, type) and member.__name__ == tag:
+            return member
+        if origin is not None and getattr(origin, "__name__", "") == tag.split("[")[0]:
+            return member
+    return None
+
+
+def _resolve_model(ann: Any, node: Any, parent: str | None) -> type[BaseModel] | None:
+    """The model at this loc step; a component field's model is the Spec of the class it names."""
+    ann = _unwrap_optional(ann)
+    if ann is SpecModel and parent in _FIELD_KIND and isinstance(node, dict):
+        with contextlib.suppress(Exception):
+            return _component_spec_class(_FIELD_KIND[parent], node)
+    return ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+
+
+def _step(ann: Any, model: type[BaseModel] | None, part: Any) -> tuple[Any, bool]:
+    """The annotation below `part`, and whether `part` was a union tag (not a key)."""
+    ann = _unwrap_optional(ann)
+    if typing.get_origin(ann) in (Union, types.UnionType):
+        return _union_member(ann, str(part)), True
+    if model is not None:
+        field = model.model_fields.get(part) if isinstance(part, str) else None
+        return (field.annotation if field else None), False
+    args = typing.get_args(ann)
+    if typing.get_origin(ann) is dict and len(args) == 2:
+        return args[1], False
+    return (args[0] if args else None), False
+
+
+def _locate(loc: tuple, data: Any) -> tuple[str, type[BaseModel] | None]:
+    """(key path without union tags, model holding the last key) of a pydantic error loc."""
+    ann, node, path, parent, owner = Spec, data, "", None, None
+    for part in loc:
+        model = _resolve_model(ann, node, parent)
+        ann, is_tag = _step(ann, model, part)
+        if is_tag:
+            continue
+        owner = model
+        path = f"{path}[{part}]" if isinstance(part, int) else (f"{path}.{part}" if path else str(part))
+        node = node[part] if isinstance(node, (dict, list)) and _has(node, part) else None
+        parent = part if isinstance(part, str) else parent
+    return path, owner
+
+
+def _has(node: dict | list, part: Any) -> bool:
+    return part in node if isinstance(node, dict) else isinstance(part, int) and part < len(node)
+
+
+_EXPECTED = {
+    "int_parsing": "an integer", "int_type": "an integer", "int_from_float": "an integer",
+    "float_parsing": "a number", "float_type": "a number", "bool_parsing": "true or false",
+    "bool_type": "true or false", "string_type": "a string", "list_type": "a list",
+    "tuple_type": "a list", "dict_type": "a mapping", "model_type": "a mapping",
+    "model_attributes_type": "a mapping", "none_required": "null",
+}
+_BOUNDS = {"greater_than_equal": ">=", "greater_than": ">", "less_than_equal": "<=", "less_than": "<"}
+
+
+def _expected(err: dict) -> str:
+    kind, ctx = err["type"], err.get("ctx") or {}
+    if kind in _EXPECTED:
+        return _EXPECTED[kind]
+    if kind == "literal_error":
+        return f"one of {ctx['expected']}" if " or " in ctx["expected"] else ctx["expected"]
+    if kind in _BOUNDS:
+        return f"a value {_BOUNDS[kind]} {next(iter(ctx.values()))}"
+    return err["msg"][0].lower() + err["msg"][1:]
+
+
+def _message(errs: list[dict], owner: type[BaseModel] | None, path: str) -> str:
+    err = errs[0]
+    key = path.rpartition(".")[2]
+    if err["type"] == "extra_forbidden":
+        fields = owner.model_fields if owner else ()
+        return f"unknown key '{key}'{did_you_mean(key, fields)}"
+    if err["type"] == "missing":
+        return err["msg"] if err["msg"].startswith("missing") else f"missing required key '{key}'"
+    if err["type"] == "spec_component":
+        return err["msg"]
+    if err["type"] == "value_error":  # a validator's own message says what was expected
+        return f"{err['ctx']['error']} (got {err['input']!r})"
+    expected = " or ".join(dict.fromkeys(_expected(e) for e in errs))
+    hint = ""
+    if err["type"] == "literal_error" and isinstance(err["input"], str):
+        hint = did_you_mean(err["input"], re.findall(r"'([^']*)'", err["ctx"]["expected"]))
+    return f"expected {expected}, got {err['input']!r}{hint}"
+
+
+def _to_spec_error(e: ValidationError, data: Any) -> SpecError:
+    """All of a ValidationError's problems in one SpecError; the first gives the key path."""
+    grouped: dict[str, tuple[list[dict], type[BaseModel] | None]] = {}
+    for err in e.errors(include_url=False):
+        path, owner = _locate(err["loc"], data)
+        grouped.setdefault(path, ([], owner))[0].append(err)
+    problems = [(path, _message(errs, owner, path)) for path, (errs, owner) in grouped.items()]
+    (first_path, first_msg), rest = problems[0], problems[1:]
+    more = "; ".join(f"key '{p}': {m}" for p, m in rest)
+    detail = f"{first_msg} (also {len(rest)} more: {more})" if rest else first_msg
+    return SpecError(detail, key_path=first_path or None)
+
+
+# ---- search paths ----
+
+SEARCHABLE_SECTIONS = ("agent", "env", "meta")
+
+
+def _child(node: Any, part: str) -> tuple[bool, Any]:
+    """(exists, value or model class) of `part` under a model instance, model class or dict."""
+    if isinstance(node, dict):
+        return part in node, node.get(part)
+    model = node if isinstance(node, type) else type(node)
+    if part in model.model_fields:
+        value = getattr(node, part, None) if not isinstance(node, type) else None
+        if value is None:  # step into the field's model, so keys under an unset section still check
+            value = _resolve_model(model.model_fields[part].annotation, None, None)
+        return True, value
+    return model.model_config.get("extra") == "allow", None
+
+
+def _keys(node: Any) -> Iterable[str]:
+    if isinstance(node, dict):
+        return node
+    return (node if isinstance(node, type) else type(node)).model_fields
+
+
+def check_search_paths(spec: Spec) -> None:
+    """Each search key's path names a key of the typed spec (set in the file or defaulted)."""
+    for key in spec.search:
+        node: Any = spec
+        parts = key.rpartition("__")[0].split(".")
+        for i, part in enumerate(parts):
+            exists, child = _child(node, part) if node is not None else (True, None)
+            if i == 0:
+                exists = exists and part in SEARCHABLE_SECTIONS
+            if not exists:
+                fields = SEARCHABLE_SECTIONS if i == 0 else _keys(node)
+                where = ".".join(parts[:i]) or "the spec"
+                raise SpecError(f"searched key '{part}' is not in {where}{did_you_mean(part, fields)}",
+                                key_path=f"search.{key}")
+            node = child
+
+
+# ---- public API ----
+
+def load_spec_dict(d: dict) -> Spec:
+    """Validate a canonical spec dict (e.g. a run folder's saved spec) into a `Spec`."""
+    try:
+        spec = Spec.model_validate(d)
+    except ValidationError as e:
+        raise _to_spec_error(e, d) from None
+    check_search_paths(spec)
+    return spec
+
+
+def spec_to_dict(spec: Spec) -> dict:
+    """The canonical JSON-able dict of a spec, defaults included (what run folders save)."""
+    return spec.model_dump(mode="json")
+
+
+@contextlib.contextmanager
+def _spec_context(file: str, spec_name: str) -> Iterator[None]:
+    """Add the file and spec name to SpecErrors raised by the steps that know only the key path."""
+    try:
+        yield
+    except SpecError as e:
+        if e.file:
+            raise
+        raise SpecError(e.detail, file=file, spec_name=spec_name, key_path=e.key_path) from None
+
+
+def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> Spec:
+    """Resolve, read, select, template, normalise, map the env id and validate one spec."""
+    path = resolve_spec_path(spec_file)
+    file = str(path)
+    raw = select_spec(read_spec_file(path), spec_name, file)
+    with _spec_context(file, spec_name):
+        canonical = map_spec_env_ids(normalize_spec(fill_templates(raw, sets), spec_name))
+        canonical["spec_file"] = file
+        return load_spec_dict(canonical)

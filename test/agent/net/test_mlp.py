@@ -1,0 +1,124 @@
+import pytest
+import torch
+from pydantic import ValidationError
+from torch import nn
+
+from slm_lab.agent.net import NETS, PLANNED_NETS, MLPNet, net_util
+from slm_lab.lib.error import LabError
+
+
+def make_spec(**kwargs) -> MLPNet.Spec:
+    spec = {"type": "MLPNet", "hid_layers": [16, 8], "hid_layers_activation": "relu",
+            "optim_spec": {"name": "Adam", "lr": 0.01}, **kwargs}
+    return MLPNet.Spec.model_validate(spec)
+
+
+def test_registry():
+    assert NETS["MLPNet"] is MLPNet
+    assert "ConvNet" in PLANNED_NETS and "MLPNet" not in PLANNED_NETS
+
+
+def test_single_head_shape():
+    net = MLPNet(make_spec(), 4, 2)
+    out = net(torch.zeros(5, 4))
+    assert isinstance(out, torch.Tensor) and out.shape == (5, 2)
+
+
+def test_multi_head_shapes():
+    net = MLPNet(make_spec(), 4, [3, 3, 1])
+    outs = net(torch.zeros(5, 4))
+    assert isinstance(outs, list) and [o.shape for o in outs] == [(5, 3), (5, 3), (5, 1)]
+
+
+def test_shape_input_is_flattened():
+    net = MLPNet(make_spec(), (2, 3), 2)
+    assert net.body[0].in_features == 6
+    assert net(torch.zeros(5, 2, 3)).shape == (5, 2)
+
+
+def test_no_hidden_layers_is_linear():
+    net = MLPNet(make_spec(hid_layers=[]), 4, 2)
+    assert len(net.body) == 0 and net(torch.zeros(1, 4)).shape == (1, 2)
+
+
+def test_layers_activation_and_batch_norm():
+    net = MLPNet(make_spec(hid_layers=[8], hid_layers_activation="tanh", batch_norm=True), 4, 2)
+    assert [type(m) for m in net.body] == [nn.Linear, nn.BatchNorm1d, nn.Tanh]
+
+
+def test_out_layer_activation_per_head():
+    net = MLPNet(make_spec(out_layer_activation=["tanh", None]), 4, [2, 1])
+    assert isinstance(net.heads[0][1], nn.Tanh) and isinstance(net.heads[1], nn.Linear)
+    with pytest.raises(LabError, match="one entry per head"):
+        MLPNet(make_spec(out_layer_activation=["tanh"]), 4, [2, 1])
+
+
+def test_init_fn_applied_with_zero_bias():
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(hid_layers=[32], init_fn="orthogonal_"), 32, 32)
+    w = net.body[0].weight
+    # orthogonal_ with relu gain sqrt(2): W W^T = 2 I
+    assert torch.allclose(w @ w.T, 2.0 * torch.eye(32), atol=1e-4)
+    assert all((m.bias == 0).all() for m in net.modules() if isinstance(m, nn.Linear))
+
+
+def test_default_init_keeps_torch_bias():
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(), 4, 2)
+    assert (net.body[0].bias != 0).any()
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("hid_layers_activation", "rlu", "did you mean 'relu'"),
+    ("init_fn", "orthogonal", "did you mean 'orthogonal_'"),
+    ("hid_layer", [8], "hid_layer"),
+    ("update_type", "soft", "update_type"),
+])
+def test_spec_errors(key, value, needle):
+    with pytest.raises(ValidationError, match=needle):
+        make_spec(**{key: value})
+
+
+def test_train_step_reduces_regression_loss(clock):
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(), 3, 1)
+    optim = net_util.get_optim(net, net.net_spec.optim_spec)
+    lr_scheduler = net_util.get_lr_scheduler(optim, None, clock)
+    loss_fn = net_util.get_loss_fn({"name": "MSELoss"})
+    x = torch.randn(64, 3)
+    y = x @ torch.tensor([[1.0], [-2.0], [0.5]])
+    first = loss_fn(net(x), y).item()
+    for _ in range(100):
+        grad_norm = net.train_step(loss_fn(net(x), y), optim, lr_scheduler, clock)
+    assert loss_fn(net(x), y).item() < 0.1 * first
+    assert clock.opt_step == 100
+    assert isinstance(grad_norm, torch.Tensor) and grad_norm.ndim == 0
+
+
+def test_train_step_clips_grad_norm(clock):
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(clip_grad_val=0.1), 3, 1)
+    optim = torch.optim.SGD(net.parameters(), lr=0.0)
+    loss = (net(torch.randn(8, 3)) * 1000).pow(2).mean()
+    grad_norm = net.train_step(loss, optim, net_util.NoOpLRScheduler(optim), clock)
+    assert grad_norm > 0.1  # the norm before clipping is reported
+    after = torch.nn.utils.get_total_norm([p.grad for p in net.parameters()])
+    assert after == pytest.approx(0.1, rel=1e-4)
+
+
+def test_train_step_hogwild_steps_global_and_pulls_back(clock):
+    torch.manual_seed(0)
+    spec = make_spec()
+    local, global_net = MLPNet(spec, 3, 1), MLPNet(spec, 3, 1)
+    global_optim = torch.optim.SGD(global_net.parameters(), lr=0.1)
+    before = [p.clone() for p in global_net.parameters()]
+    loss = local(torch.randn(8, 3)).pow(2).mean()
+    loss.backward(retain_graph=True)
+    expected = [b - 0.1 * p.grad for b, p in zip(before, local.parameters())]
+    sched = net_util.NoOpLRScheduler(global_optim)
+    local.train_step(loss, global_optim, sched, clock, global_net=global_net)
+    for e, g, l in zip(expected, global_net.parameters(), local.parameters()):
+        assert torch.allclose(g, e) and torch.equal(g, l)
+    local_optim = torch.optim.SGD(local.parameters(), lr=0.1)
+    with pytest.raises(LabError, match="global net's optimiser"):
+        local.train_step(loss, local_optim, sched, clock, global_net=global_net)

@@ -1,0 +1,135 @@
+"""Metric formulas of slm_lab/experiment/analysis.py against hand-computed numbers."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slm_lab.experiment import analysis
+from slm_lab.experiment.analysis import (
+    calc_consistency, calc_efficiency, calc_session_metrics, calc_stability, calc_strength,
+    calc_trial_metrics,
+)
+
+STRENGTHS = [1.0, 3.0, 2.0, 4.0]
+FRAMES = [100, 200, 300, 400]
+RANDOM_RETURN = -1.0
+
+
+def make_eval_df(returns, frames=FRAMES, opt_steps=(0, 10, 20, 30)) -> pd.DataFrame:
+    """A session's eval dataframe with a leading checkpoint at frame 0 before any episode ended."""
+    n = len(returns)
+    rewards = [np.nan, *returns]
+    df = pd.DataFrame({col: np.full(n + 1, np.nan) for col in analysis.COLUMNS})
+    df["frame"] = [0, *frames[:n]]
+    df["opt_step"] = [0, *opt_steps[:n]]
+    df["total_reward"] = rewards
+    df["total_reward_ma"] = pd.Series(rewards).expanding().mean()
+    return df
+
+
+def test_columns_match_design():
+    assert analysis.COLUMNS == ["epi", "t", "wall_t", "opt_step", "frame", "fps", "total_reward",
+                                "total_reward_ma", "loss", "lr", "explore_var", "entropy_coef",
+                                "entropy", "grad_norm"]
+
+
+def test_strength():
+    # returns [0, 2, 1, 3] minus random -1
+    np.testing.assert_allclose(calc_strength([0, 2, 1, 3], RANDOM_RETURN), STRENGTHS)
+
+
+def test_sample_efficiency():
+    # (1/100 + 3/200 + 2/300 + 4/400) / (1+3+2+4) = (1/24) / 10 = 1/240
+    assert calc_efficiency(STRENGTHS, FRAMES) == pytest.approx(1 / 240)
+
+
+def test_training_efficiency_skips_t0_in_numerator():
+    # opt_steps [0, 10, 20, 30]: (3/10 + 2/20 + 4/30) / 10 = (8/15) / 10 = 4/75
+    assert calc_efficiency(STRENGTHS, [0, 10, 20, 30]) == pytest.approx(4 / 75)
+
+
+def test_stability():
+    # diffs [2, -1, 2] -> drops [0, -1, 0], sum -1; denominator 1+3+2 (checkpoints with a
+    # successor) = 6; 1 - |-1/6| = 5/6
+    assert calc_stability(STRENGTHS) == pytest.approx(5 / 6)
+    assert calc_stability([1.0, 2.0, 3.0]) == 1.0  # never drops
+
+
+def test_consistency_two_sessions():
+    # sessions [1,3,2,4] and [3,3,4,6]: means [2,3,3,5], sum 13; sample std of a pair is
+    # |a-b|/sqrt(2): [2,0,2,2]/sqrt(2), sum 6/sqrt(2) = 3 sqrt(2); 1 - 2*3 sqrt(2)/13
+    assert calc_consistency([STRENGTHS, [3, 3, 4, 6]]) == pytest.approx(1 - 6 * math.sqrt(2) / 13)
+    assert calc_consistency([STRENGTHS, STRENGTHS]) == 1.0
+
+
+def test_consistency_truncates_to_shortest():
+    # [1,3,2] vs [3,3,4]: means [2,3,3] sum 8, stds [sqrt2, 0, sqrt2]; 1 - 2*2 sqrt2/8
+    assert calc_consistency([STRENGTHS, [3, 3, 4]]) == pytest.approx(1 - math.sqrt(2) / 2)
+
+
+@pytest.mark.parametrize("value", [
+    calc_efficiency([1.0, -1.0], [1, 2]),        # Σ strength = 0
+    calc_efficiency([], []),
+    calc_stability([1.0, -1.0, 5.0]),            # Σ strength over i<N = 0
+    calc_stability([3.0]),                       # no successor
+    calc_stability([]),
+    calc_consistency([[1.0, -1.0], [-1.0, 1.0]]),  # Σ mean = 0
+    calc_consistency([STRENGTHS]),               # one session: no spread
+    calc_consistency([[], STRENGTHS]),
+])
+def test_undefined_metrics_are_nan(value):
+    assert isinstance(value, float) and math.isnan(value)
+
+
+def test_session_metrics_drop_early_nan_rows():
+    df = make_eval_df([0.0, 2.0, 1.0, 3.0])  # strengths [1,3,2,4] after the nan row at frame 0
+    m = calc_session_metrics(df, RANDOM_RETURN)
+    assert list(m) == analysis.SESSION_METRICS
+    assert m == pytest.approx({
+        "frame": 400, "total_reward_ma": 1.5, "final_return": 3.0,
+        "strength": 2.5, "max_strength": 4.0, "final_strength": 4.0,
+        "sample_efficiency": 1 / 240, "training_efficiency": 4 / 75, "stability": 5 / 6,
+    })
+    assert all(type(v) is float for v in m.values())
+
+
+def test_session_metrics_without_any_return():
+    df = make_eval_df([np.nan, np.nan])
+    m = calc_session_metrics(df, RANDOM_RETURN)
+    assert m["frame"] == 200
+    assert all(math.isnan(m[k]) for k in analysis.SESSION_METRICS if k != "frame")
+
+
+def test_trial_metrics_two_sessions():
+    dfs = [make_eval_df([0.0, 2.0, 1.0, 3.0]), make_eval_df([2.0, 2.0, 3.0, 5.0])]
+    sessions = [calc_session_metrics(df, RANDOM_RETURN) for df in dfs]
+    # session B: strengths [3,3,4,6]: mean 4, final 6, efficiency (3/100+3/200+4/300+6/400)/16
+    # = (11/150)/16, stability 1 (never drops), final return 5, total_reward_ma mean(2,2,3,5) = 3
+    t = calc_trial_metrics(sessions, dfs)
+    assert list(t) == analysis.TRIAL_METRICS
+    assert t == pytest.approx({
+        "frame": 400, "total_reward_ma": (1.5 + 3) / 2, "final_return": (3 + 5) / 2,
+        "strength": (2.5 + 4) / 2, "max_strength": (4 + 6) / 2, "final_strength": (4 + 6) / 2,
+        "sample_efficiency": (1 / 240 + 11 / 150 / 16) / 2,
+        "training_efficiency": (4 / 75 + (3 / 10 + 4 / 20 + 6 / 30) / 16) / 2,
+        "stability": (5 / 6 + 1) / 2,
+        "consistency": 1 - 6 * math.sqrt(2) / 13,
+        "num_sessions": 2,
+    })
+
+
+def test_trial_means_skip_nan_sessions():
+    dfs = [make_eval_df([0.0, 2.0, 1.0, 3.0]), make_eval_df([np.nan, np.nan, np.nan, np.nan])]
+    sessions = [calc_session_metrics(df, RANDOM_RETURN) for df in dfs]
+    t = calc_trial_metrics(sessions, dfs)
+    assert t["strength"] == pytest.approx(2.5)
+    assert math.isnan(t["consistency"])  # the second session has no strength series
+
+
+def test_trial_metrics_reject_mismatched_inputs():
+    with pytest.raises(ValueError):
+        calc_trial_metrics([], [])
+    with pytest.raises(ValueError):
+        calc_trial_metrics([calc_session_metrics(make_eval_df([1.0]), 0.0)], [])

@@ -1,0 +1,56 @@
+"""Old Gym env ids → gymnasium 1.4 ids."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from slm_lab.lib.error import SpecError
+from slm_lab.spec.env_ids import map_env_id, map_spec_env_ids, registered_env_ids
+
+
+@pytest.mark.parametrize("old, new", [
+    ("CartPole-v0", "CartPole-v0"), ("CartPole-v1", "CartPole-v1"), ("Pendulum-v0", "Pendulum-v1"),
+    ("LunarLander-v2", "LunarLander-v3"), ("LunarLanderContinuous-v2", "LunarLanderContinuous-v3"),
+    ("BipedalWalker-v2", "BipedalWalker-v3"), ("BipedalWalker-v3", "BipedalWalker-v3"),
+    ("BipedalWalkerHardcore-v2", "BipedalWalkerHardcore-v3"), ("CarRacing-v0", "CarRacing-v3"),
+    ("MountainCar-v0", "MountainCar-v0"), ("Acrobot-v1", "Acrobot-v1"),
+    ("PongNoFrameskip-v4", "PongNoFrameskip-v4"), ("BreakoutNoFrameskip-v4", "BreakoutNoFrameskip-v4"),
+    ("HalfCheetah-v2", "HalfCheetah-v5"), ("HalfCheetah-v3", "HalfCheetah-v5"), ("Hopper-v2", "Hopper-v5"),
+    ("Walker2d-v2", "Walker2d-v5"), ("Ant-v2", "Ant-v5"), ("Humanoid-v2", "Humanoid-v5"),
+    ("InvertedPendulum-v2", "InvertedPendulum-v5"), ("Hopper-v5", "Hopper-v5"),
+])
+def test_map_env_id(old, new):
+    assert map_env_id(old) == new
+
+
+def test_all_targets_are_registered():
+    assert {"CartPole-v0", "Pendulum-v1", "PongNoFrameskip-v4", "HalfCheetah-v5"} <= registered_env_ids()
+
+
+def test_mapping_is_logged(caplog):
+    logger = logging.getLogger("slm_lab")
+    logger.addHandler(caplog.handler)
+    try:
+        with caplog.at_level(logging.INFO, logger="slm_lab"):
+            map_env_id("Pendulum-v0")
+    finally:
+        logger.removeHandler(caplog.handler)
+    assert "env id Pendulum-v0 mapped to Pendulum-v1" in caplog.text
+
+
+def test_unknown_env_id_did_you_mean():
+    with pytest.raises(SpecError, match="unknown env id 'CartPol-v1'.*did you mean 'CartPole-v1'") as info:
+        map_env_id("CartPol-v1")
+    assert info.value.key_path == "env.name"
+
+
+def test_entry_point_name_untouched():
+    assert map_env_id("my_pkg.envs:MyEnv") == "my_pkg.envs:MyEnv"
+
+
+def test_map_spec_env_ids_name_and_search():
+    spec = {"env": {"name": "LunarLander-v2"}, "search": {"env.name__grid_search": ["Pendulum-v0", "CartPole-v0"]}}
+    assert map_spec_env_ids(spec) == {"env": {"name": "LunarLander-v3"},
+                                      "search": {"env.name__grid_search": ["Pendulum-v1", "CartPole-v0"]}}

@@ -1,0 +1,63 @@
+"""`${var}` templating and the book's spec_params fan-out."""
+
+from __future__ import annotations
+
+import pytest
+
+from slm_lab.lib.error import SpecError
+from slm_lab.spec.template import expand_spec_params, fill_templates, parse_set_value
+
+
+@pytest.mark.parametrize("text, value", [
+    ("4", 4), ("-2", -2), ("1e-3", 0.001), ("0.5", 0.5), (".5", 0.5), ("3E2", 300.0),
+    ("true", True), ("False", False), ("null", None), ("CartPole-v1", "CartPole-v1"), ("1e", "1e"),
+])
+def test_parse_set_value(text, value):
+    assert parse_set_value(text) == value and type(parse_set_value(text)) is type(value)
+
+
+def test_fill_typed_and_in_strings():
+    raw = {"env": [{"name": "${env}", "max_frame": "${frames}"}], "meta": {"tag": "run_${env}_${frames}"}}
+    filled = fill_templates(raw, {"env": "CartPole-v1", "frames": "1e4"})
+    assert filled["env"][0] == {"name": "CartPole-v1", "max_frame": 10000.0}
+    assert filled["meta"]["tag"] == "run_CartPole-v1_1e4"
+
+
+def test_fill_leaves_input_unchanged():
+    raw = {"env": {"name": "${env}"}}
+    fill_templates(raw, {"env": "CartPole-v1"})
+    assert raw == {"env": {"name": "${env}"}}
+
+
+def test_unfilled_var_names_key_path_and_set():
+    with pytest.raises(SpecError, match=r"key 'env\[0\]\.name'.*--set env=VALUE") as info:
+        fill_templates({"env": [{"name": "${env}"}]})
+    assert info.value.key_path == "env[0].name"
+
+
+def test_unfilled_var_lists_spec_params_values():
+    raw = {"env": [{"name": "${env}"}], "spec_params": {"env": ["PongNoFrameskip-v4", "QbertNoFrameskip-v4"]}}
+    with pytest.raises(SpecError, match="PongNoFrameskip-v4, QbertNoFrameskip-v4"):
+        fill_templates(raw)
+
+
+def test_fill_drops_spec_params():
+    raw = {"env": {"name": "${env}"}, "spec_params": {"env": ["A-v0"]}}
+    assert fill_templates(raw, {"env": "A-v0"}) == {"env": {"name": "A-v0"}}
+
+
+def test_expand_spec_params_product():
+    raw = {"env": [{"name": "${env}", "num_envs": "${n}"}], "spec_params": {"env": ["A-v0", "B-v0"], "n": [1, 8]}}
+    specs = expand_spec_params(raw)
+    assert [(s["env"][0]["name"], s["env"][0]["num_envs"]) for s in specs] == [
+        ("A-v0", 1), ("A-v0", 8), ("B-v0", 1), ("B-v0", 8)]
+    assert all("spec_params" not in s for s in specs)
+
+
+def test_expand_without_spec_params_gives_itself():
+    assert expand_spec_params({"env": {"name": "A-v0"}}) == [{"env": {"name": "A-v0"}}]
+
+
+def test_expand_bad_spec_params_is_error():
+    with pytest.raises(SpecError, match="non-empty list"):
+        expand_spec_params({"spec_params": {"env": "A-v0"}})

@@ -1,0 +1,87 @@
+"""The command line: bad input ends with one clear line and exit code 2, never a traceback."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+GOOD = {
+    "agent": {"name": "Reinforce", "algorithm": {"name": "Reinforce", "gamma": 0.99},
+              "memory": {"name": "OnPolicyReplay"},
+              "net": {"type": "MLPNet", "hid_layers": [8], "optim_spec": {"name": "Adam", "lr": 0.01}}},
+    "env": {"name": "CartPole-v1", "max_frame": 300},
+    "meta": {"eval_frequency": 100, "max_session": 1},
+}
+
+
+def run_cli(*args, cwd):
+    return subprocess.run([sys.executable, str(ROOT / "run_lab.py"), *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def with_change(section, key, value):
+    spec = json.loads(json.dumps(GOOD))
+    target = spec
+    for part in section:
+        target = target[part]
+    target[key] = value
+    return json.dumps({"s": spec})
+
+
+BAD = {
+    "malformed": ("s.json", '{"s": {\n  "agent": {,\n}}', ["line 2"]),
+    "unknown_key": ("s.json", with_change(["agent", "algorithm"], "gamme", 0.9), ["gamme", "did you mean 'gamma'"]),
+    "wrong_type": ("s.json", with_change(["agent", "net"], "hid_layers", "big"), ["agent.net.hid_layers"]),
+    "unknown_algorithm": ("s.json", with_change(["agent", "algorithm"], "name", "Reinforcee"), ["Reinforcee"]),
+    "unknown_env": ("s.json", with_change(["env"], "name", "CartPoel-v1"), ["CartPoel-v1", "CartPole-v1"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_spec_gives_clear_error_and_exit_2(case, tmp_path):
+    name, text, expected = BAD[case]
+    path = write(tmp_path, name, text)
+    result = run_cli(path, "s", "train", cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    assert path in result.stderr or "s.json" in result.stderr
+    for part in expected:
+        assert part in result.stderr, result.stderr
+
+
+def test_missing_spec_name(tmp_path):
+    path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
+    result = run_cli(path, "t", "train", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "'t'" in result.stderr and "s" in result.stderr
+
+
+@pytest.mark.parametrize("mode", ["search", "enjoy@x_spec.json", "train@latest", "eval"])
+def test_later_modes_say_not_available_yet(mode, tmp_path):
+    path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
+    result = run_cli(path, "s", mode, cwd=tmp_path)
+    assert result.returncode == 2 and "not available yet" in result.stderr
+
+
+def test_train_writes_run_folder(tmp_path):
+    path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
+    result = run_cli(path, "s", "train", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    run = next((tmp_path / "data").iterdir())
+    metrics = json.loads((run / "s_t0_trial_metrics_scalar.json").read_text())
+    assert metrics["frame"] == 300
+    for name in ("s_spec.json", "s_t0_spec.json", "s_t0_s0_spec.json", "s_t0_trial_graph_mean_returns.png",
+                 "info/s_t0_s0_session_df_eval.csv", "graph/s_t0_s0_session_graph_eval.png",
+                 "model/s_t0_s0_net_model.pt", "model/s_t0_s0_ckpt-best_net_model.pt"):
+        assert (run / name).exists(), name
+    saved = json.loads((run / "s_t0_s0_spec.json").read_text())
+    assert saved["_run"]["versions"]["torch"] and "seed" in saved["_run"]
