@@ -8,6 +8,7 @@ rewards, normalises observations and ticks the Clock (docs/CONTRACTS.md, "Env").
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -18,6 +19,9 @@ from slm_lab.env.clock import Clock
 from slm_lab.env.normalize import RunningNorm
 from slm_lab.lib.error import LabError, did_you_mean
 from slm_lab.lib.logger import get_logger
+
+# the book's specs use CartPole-v0 (200-step cap) on purpose
+warnings.filterwarnings("ignore", message=".*The environment .* is out of date", category=DeprecationWarning)
 from slm_lab.spec.sections import EnvSpec
 
 logger = get_logger(__name__)

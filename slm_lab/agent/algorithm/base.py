@@ -15,6 +15,9 @@ if TYPE_CHECKING:
     from slm_lab.env.base import Env
 
 
+NAN = torch.tensor(float("nan"))  # the loss of a step that did not train; shared, never written
+
+
 class AlgorithmSpec(SpecModel):
     """Keys shared by the book's algorithms; each algorithm's `Spec` adds its own."""
 
@@ -45,8 +48,8 @@ class Algorithm(ABC):
         self.nets: dict[str, torch.nn.Module] = {}
         self.optims: dict[str, torch.optim.Optimizer] = {}
         self.lr_schedulers: dict[str, object] = {}
-        self.loss = torch.tensor(float("nan"))
-        self.grad_norm = torch.tensor(float("nan"))
+        self.loss = NAN
+        self.grad_norm = NAN
 
     def add_net(self, name: str, net_spec, in_dim, out_dim) -> torch.nn.Module:
         """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler."""

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from slm_lab.agent.algorithm.base import Algorithm, AlgorithmSpec
+from slm_lab.agent.algorithm import policy_util
+from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 
 
 class Random(Algorithm):
@@ -15,10 +16,9 @@ class Random(Algorithm):
         pass
 
     def act(self, state: np.ndarray) -> np.ndarray:
-        space, n = self.env.action_space, self.env.num_envs
-        return np.stack([space.sample() for _ in range(n)])
+        return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
 
     def train(self) -> torch.Tensor:
         if self.memory.ready:
             self.memory.sample()  # on-policy data is discarded unused
-        return torch.tensor(float("nan"))
+        return NAN

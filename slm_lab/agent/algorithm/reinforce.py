@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from slm_lab.agent.algorithm import policy_util
-from slm_lab.agent.algorithm.base import Algorithm, AlgorithmSpec
+from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.lib import math_util
 from slm_lab.spec.base import ScheduleSpec
 
@@ -29,7 +29,7 @@ class Reinforce(Algorithm):
         self.net = self.add_net("net", spec.agent.net, env.state_dim, out_dim)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.entropy = torch.tensor(float("nan"))
+        self.entropy = NAN
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -41,19 +41,18 @@ class Reinforce(Algorithm):
 
     def train(self) -> torch.Tensor:
         if not self.memory.ready:
-            return torch.tensor(float("nan"))
-        batch = self.memory.sample()
-        valid = batch.get("valid", torch.ones_like(batch["dones"]))
-        rets = math_util.calc_returns(batch["rewards"], batch["dones"], self.algorithm_spec.gamma)[valid]
-        if self.algorithm_spec.center_return:
+            return NAN
+        a, batch = self.algorithm_spec, self.memory.sample()
+        valid = batch.get("valid", torch.ones_like(batch["dones"]))  # steps of finished episodes
+        rets = math_util.calc_returns(batch["rewards"], batch["dones"], a.gamma)[valid]
+        if a.center_return:
             rets = math_util.center(rets)
-        a = self.algorithm_spec
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         policy_loss = -(pd.log_prob(batch["actions"][valid]) * rets).mean()
-        self.entropy = pd.entropy().mean()
-        loss = policy_loss - self.entropy_coef.val * self.entropy
+        entropy = pd.entropy().mean()
+        loss = policy_loss - self.entropy_coef.val * entropy
         self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
-        self.loss = loss.detach()
+        self.loss, self.entropy = loss.detach(), entropy.detach()
         return self.loss
 
     def update(self) -> None:
