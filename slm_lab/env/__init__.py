@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from slm_lab.env.base import Env
+from slm_lab.env.base import Env, make_single_env
 from slm_lab.env.clock import Clock
 from slm_lab.spec.sections import EnvSpec
 
-__all__ = ["Clock", "Env", "make_env"]
+__all__ = ["make_single_env", "Clock", "Env", "make_env"]
 
 
 def make_env(env_spec: EnvSpec, seed: int | None = None) -> Env:

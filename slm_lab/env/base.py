@@ -8,6 +8,7 @@ rewards, normalises observations and ticks the Clock (docs/CONTRACTS.md, "Env").
 from __future__ import annotations
 
 import functools
+import importlib
 import warnings
 from typing import Any
 
@@ -46,19 +47,42 @@ def _check_spec(env_spec: EnvSpec) -> None:
     for key in PLANNED_KEYS:
         if getattr(env_spec, key) not in (None, False):
             raise LabError(f"env '{env_spec.name}': '{key}' is not implemented yet")
+    if _is_class_path(env_spec.name):
+        _env_class(env_spec.name)
+        return
     _ensure_registered(env_spec.name)
     if env_spec.name not in gym.registry:
         hint = did_you_mean(env_spec.name, gym.registry.keys())
         raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
 
 
-def _make_single(env_spec: EnvSpec) -> gym.Env:
+def make_single_env(env_spec: EnvSpec) -> gym.Env:
     """One sub-env with its wrapper chain: the one place per-env preprocessing goes."""
     kwargs: dict[str, Any] = {}
     if env_spec.repeat_action_probability is not None:
         kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
+    if _is_class_path(env_spec.name):
+        env = _env_class(env_spec.name)(**kwargs)
+        return gym.wrappers.TimeLimit(env, env_spec.max_t) if env_spec.max_t else env
+    _ensure_registered(env_spec.name)
     # max_episode_steps replaces the id's registered TimeLimit rather than stacking a second one
     return gym.make(env_spec.name, max_episode_steps=env_spec.max_t, **kwargs)
+
+
+def _is_class_path(name: str) -> bool:
+    return ":" in name
+
+
+def _env_class(name: str) -> type[gym.Env]:
+    """The class a `package.module:ClassName` env name points to (a user's own env)."""
+    module_name, _, class_name = name.partition(":")
+    try:
+        env_class = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError) as err:
+        raise LabError(f"env '{name}': cannot import {class_name} from {module_name} ({err})") from err
+    if not (isinstance(env_class, type) and issubclass(env_class, gym.Env)):
+        raise LabError(f"env '{name}': {class_name} is not a gymnasium.Env subclass")
+    return env_class
 
 
 def _action_info(space: gym.Space, name: str) -> tuple[bool, int]:
@@ -81,7 +105,7 @@ class Env:
         self.max_t = env_spec.max_t
         self.reward_scale = env_spec.reward_scale
         self.seed = seed
-        make_fn = functools.partial(_make_single, env_spec)
+        make_fn = functools.partial(make_single_env, env_spec)
         # copy=False: step() converts to float32 anyway, which already makes the copy we own
         self.u_env = SyncVectorEnv([make_fn] * self.num_envs, copy=False,
                                    autoreset_mode=AutoresetMode.SAME_STEP)

@@ -9,10 +9,11 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
+from slm_lab.env import make_single_env
 from slm_lab.lib import logger, util
+from slm_lab.spec.sections import EnvSpec
 
 log = logger.get_logger(__name__)
 TABLE = Path(__file__).resolve().parents[1] / "spec" / "_random_baseline.json"
@@ -21,8 +22,7 @@ MAX_EPISODE_STEPS = 108_000  # the usual cap of an Atari game (30 min at 60 Hz)
 
 def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> dict:
     """Mean and std of the undiscounted return of a uniform random policy over `episodes`."""
-    _register_ale()
-    env = gym.make(env_id)
+    env = make_single_env(EnvSpec(name=env_id, max_frame=1))
     env.action_space.seed(seed)
     returns = np.zeros(episodes)
     for epi in range(episodes):
@@ -60,9 +60,3 @@ def update_table(env_ids: list[str], episodes: int, seed: int = 0) -> dict:
     _table.cache_clear()
     get_random_baseline.cache_clear()
     return table
-
-
-def _register_ale() -> None:
-    import ale_py
-
-    gym.register_envs(ale_py)

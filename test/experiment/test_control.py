@@ -1,0 +1,44 @@
+import json
+
+import pandas as pd
+import pytest
+
+from slm_lab.experiment.control import Trial
+from slm_lab.experiment.run_data import RunDir
+from slm_lab.lib.error import LabError
+from slm_lab.spec import load_spec_dict
+
+
+def spec(max_session, seed, env="test.experiment.crash_env:CrashOnSeed1001"):
+    return load_spec_dict({
+        "name": "c",
+        "agent": {"name": "Reinforce", "algorithm": {"name": "Reinforce"}, "memory": {"name": "OnPolicyReplay"},
+                  "net": {"type": "MLPNet", "hid_layers": [4], "optim_spec": {"name": "Adam", "lr": 0.01}}},
+        "env": {"name": env, "max_frame": 200},
+        "meta": {"eval_frequency": 50, "max_session": max_session, "random_seed": seed},
+    })
+
+
+def test_a_crashing_session_is_reported_and_the_others_kept(tmp_path, caplog):
+    run_dir = RunDir.create("c", tmp_path)
+    metrics = Trial(spec(2, seed=1000), run_dir).run()  # s1 has seed 1001: it crashes
+    assert metrics["sessions"] == [0]
+    assert metrics["frame"] == 200
+    df = pd.read_csv(run_dir.path("info", "c_t0_s0_session_df_eval.csv"))
+    assert df["frame"].tolist() == [50, 100, 150, 200]
+    assert (df["total_reward"] >= 0).all()
+    assert "crash on purpose" in run_dir.path("log", "c_t0_s1.log").read_text()
+    assert json.loads(run_dir.path("", "c_t0_trial_metrics_scalar.json").read_text())["num_sessions"] == 1
+
+
+def test_a_trial_whose_sessions_all_crash_is_an_error(tmp_path):
+    with pytest.raises(LabError, match="crash on purpose"):
+        Trial(spec(1, seed=1001), RunDir.create("c", tmp_path)).run()
+
+
+def test_session_seeds_are_recorded(tmp_path):
+    run_dir = RunDir.create("c", tmp_path)
+    Trial(spec(1, seed=4), run_dir).run()
+    record = json.loads(run_dir.path("", "c_t0_s0_spec.json").read_text())["_run"]
+    assert record["seed"] == 4 and record["session"] == 0
+    assert json.loads(run_dir.path("", "c_t0_spec.json").read_text())["_run"]["seeds"] == [4]

@@ -1,0 +1,41 @@
+from pathlib import Path
+
+import pytest
+
+from slm_lab.experiment import random_baseline
+from slm_lab.spec.env_ids import map_env_id
+from slm_lab.spec.loader import read_spec_file
+
+SHARED = Path(__file__).resolve().parents[3] / "shared" / "specs"
+
+
+def test_compute_is_seeded_and_plausible():
+    a = random_baseline.compute_random_baseline("CartPole-v1", episodes=20, seed=3)
+    b = random_baseline.compute_random_baseline("CartPole-v1", episodes=20, seed=3)
+    assert a == b
+    assert 10 < a["mean"] < 40 and a["episodes"] == 20  # random CartPole episodes last about 22 steps
+
+
+def test_table_covers_every_env_of_the_original_specs():
+    if not SHARED.exists():
+        pytest.skip("../shared/specs is absent")
+    env_ids = set()
+    for path in SHARED.rglob("*"):
+        if path.suffix not in (".json", ".yaml") or path.name.startswith("_"):
+            continue
+        for spec in read_spec_file(path).values():
+            envs = spec["env"] if isinstance(spec["env"], list) else [spec["env"]]
+            env_ids |= {e["name"] for e in envs} | set((spec.get("spec_params") or {}).get("env", []))
+    env_ids.discard("${env}")
+    table = random_baseline._table()
+    missing = sorted(e for e in map(map_env_id, env_ids) if e not in table)
+    assert not missing, f"run `slm-lab random-baseline {' '.join(missing)}`"
+
+
+def test_missing_env_is_measured_not_invented(monkeypatch):
+    monkeypatch.setattr(random_baseline, "_table", lambda: {})
+    random_baseline.get_random_baseline.cache_clear()
+    try:
+        assert 10 < random_baseline.get_random_baseline("CartPole-v1") < 40
+    finally:
+        random_baseline.get_random_baseline.cache_clear()
