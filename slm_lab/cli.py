@@ -18,15 +18,21 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run                      # the demo: REINFORCE learns CartPole in minutes\n\n"
     "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
     "  slm-lab run benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
-    "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000"))
+    "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME train@latest       # resume the newest run of SPEC_NAME\n\n"
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record"))
 
 
 @app.command(help="Run SPEC_NAME from SPEC_FILE in MODE (dev or train). No arguments: the demo.")
 def run(
     spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
     spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
-    mode: str = typer.Argument("train", help="dev (1 session, ≤10k frames, verbose) or train (one Trial)"),
+    mode: str = typer.Argument("train", help=(
+        "dev (1 session, ≤10k frames, verbose), train (one Trial), train@{run_dir|latest} (resume, "
+        "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint)")),
     sets: list[str] = typer.Option([], "--set", "-s", help="fill a ${var} in the spec: --set var=value (repeatable)"),
+    episodes: int = typer.Option(5, help="enjoy@: episodes to play"),
+    record: bool = typer.Option(False, "--record", help="enjoy@: write an MP4 video beside the session spec"),
 ) -> None:
     if spec_file is None:
         spec_file, spec_name, mode = DEMO
@@ -35,7 +41,7 @@ def run(
         raise LabError("give SPEC_NAME after SPEC_FILE (or no arguments for the demo)")
     from slm_lab.experiment.lab import run_lab
 
-    run_lab(spec_file, spec_name, mode, _parse_sets(sets))
+    run_lab(spec_file, spec_name, mode, _parse_sets(sets), episodes=episodes, record=record)
 
 
 @app.command("random-baseline", help="Measure random-policy returns of envs into the lab's baseline table.")

@@ -1,6 +1,7 @@
 """The command line: bad input ends with one clear line and exit code 2, never a traceback."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -65,7 +66,7 @@ def test_missing_spec_name(tmp_path):
     assert "'t'" in result.stderr and "s" in result.stderr
 
 
-@pytest.mark.parametrize("mode", ["search", "enjoy@x_spec.json", "train@latest", "eval"])
+@pytest.mark.parametrize("mode", ["search", "eval"])
 def test_later_modes_say_not_available_yet(mode, tmp_path):
     path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
     result = run_cli(path, "s", mode, cwd=tmp_path)
@@ -85,3 +86,48 @@ def test_train_writes_run_folder(tmp_path):
         assert (run / name).exists(), name
     saved = json.loads((run / "s_t0_s0_spec.json").read_text())
     assert saved["_run"]["versions"]["torch"] and "seed" in saved["_run"]
+
+
+def test_malformed_yaml_names_the_line(tmp_path):
+    path = write(tmp_path, "s.yaml", "s:\n  agent:\n    name: [unclosed\n  env: {}\n")
+    result = run_cli(path, "s", "train", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "s.yaml" in result.stderr and "line" in result.stderr
+
+
+def test_unwritable_data_folder(tmp_path):
+    (tmp_path / "data").write_text("a file where the data folder should be")
+    path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
+    result = run_cli(path, "s", "train", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "cannot write the run folder" in result.stderr
+
+
+def test_missing_and_corrupt_checkpoints(tmp_path):
+    path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
+    result = run_cli(path, "s", "train@latest", cwd=tmp_path)
+    assert result.returncode == 2 and "no run of 's'" in result.stderr
+    assert run_cli(path, "s", "train", cwd=tmp_path).returncode == 0
+    run = next((tmp_path / "data").iterdir())
+    before = (run / "info" / "s_t0_s0_session_df_eval.csv").read_text()
+    (run / "model" / "s_t0_s0_resume.pt").write_bytes(b"not a checkpoint")
+    result = run_cli(path, "s", f"train@{run}", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "corrupt" in result.stderr and "s_t0_s0_resume.pt" in result.stderr
+    assert (run / "info" / "s_t0_s0_session_df_eval.csv").read_text() == before  # nothing lost
+    (run / "model" / "s_t0_s0_ckpt-best_net_model.pt").write_bytes(b"garbage")
+    result = run_cli(str(run / "s_t0_spec.json"), "s", "enjoy@s_t0_s0", cwd=tmp_path)
+    assert result.returncode == 2 and "corrupt" in result.stderr
+    (run / "model" / "s_t0_s0_ckpt-best_net_model.pt").unlink()
+    result = run_cli(str(run / "s_t0_spec.json"), "s", "enjoy@s_t0_s0", cwd=tmp_path)
+    assert result.returncode == 2 and "no checkpoint to enjoy" in result.stderr
+
+
+def test_nan_loss_stops_with_the_checkpoint_to_resume_from(tmp_path):
+    spec = json.loads(json.dumps(GOOD))
+    spec["env"] = {"name": "test.experiment.crash_env:NanReward", "max_frame": 1000}
+    path = write(tmp_path, "s.json", json.dumps({"s": spec}))
+    result = subprocess.run([sys.executable, str(ROOT / "run_lab.py"), path, "s", "train"], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
+    assert "loss is nan" in result.stderr and "train@" in result.stderr

@@ -56,9 +56,9 @@ def _check_spec(env_spec: EnvSpec) -> None:
         raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
 
 
-def make_single_env(env_spec: EnvSpec) -> gym.Env:
+def make_single_env(env_spec: EnvSpec, render_mode: str | None = None) -> gym.Env:
     """One sub-env with its wrapper chain: the one place per-env preprocessing goes."""
-    kwargs: dict[str, Any] = {}
+    kwargs: dict[str, Any] = {"render_mode": render_mode} if render_mode else {}
     if env_spec.repeat_action_probability is not None:
         kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
     if _is_class_path(env_spec.name):
@@ -97,7 +97,7 @@ def _action_info(space: gym.Space, name: str) -> tuple[bool, int]:
 class Env:
     """A vector env of `num_envs` copies of one gymnasium id; see docs/CONTRACTS.md."""
 
-    def __init__(self, env_spec: EnvSpec, seed: int | None = None):
+    def __init__(self, env_spec: EnvSpec, seed: int | None = None, render_mode: str | None = None):
         _check_spec(env_spec)
         self.name = env_spec.name
         self.num_envs = env_spec.num_envs
@@ -105,7 +105,7 @@ class Env:
         self.max_t = env_spec.max_t
         self.reward_scale = env_spec.reward_scale
         self.seed = seed
-        make_fn = functools.partial(make_single_env, env_spec)
+        make_fn = functools.partial(make_single_env, env_spec, render_mode)
         # copy=False: step() converts to float32 anyway, which already makes the copy we own
         self.u_env = SyncVectorEnv([make_fn] * self.num_envs, copy=False,
                                    autoreset_mode=AutoresetMode.SAME_STEP)
@@ -132,9 +132,13 @@ class Env:
         self.num_episodes = 0  # finished since construction (clock.epi also counts resumed ones)
         self._recent = np.full(max(RECENT_SIZE, n), np.nan)  # ring of finished returns
 
-    def reset(self) -> np.ndarray:
-        """Resets every sub-env (discarding unfinished episodes); (num_envs, *obs_shape) float32."""
-        obs, _info = self.u_env.reset(seed=self._reset_seed)
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Resets every sub-env (discarding unfinished episodes); (num_envs, *obs_shape) float32.
+
+        `seed` re-seeds sub-env i with seed + i (a resumed run); by default only the first reset
+        uses the env's seed.
+        """
+        obs, _info = self.u_env.reset(seed=self._reset_seed if seed is None else seed)
         self._reset_seed = None  # later resets continue each sub-env's RNG instead of replaying it
         self._ep_returns[:] = 0.0
         self._ep_lengths[:] = 0

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
+import os
 import shutil
 import traceback
 
@@ -11,21 +13,30 @@ import pandas as pd
 import torch
 
 from slm_lab.agent.agent import Agent
+from slm_lab.agent.net.base import NonFiniteError
 from slm_lab.env import make_env
-from slm_lab.experiment import analysis
+from slm_lab.experiment import analysis, checkpoint
+from slm_lab.experiment.progress import ProgressLine
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, plot, util
 from slm_lab.lib.error import LabError
+from slm_lab.lib.signals import StopRequest
 from slm_lab.spec import Spec, load_spec_dict, spec_to_dict
 
 log = logger.get_logger(__name__)
 
 
 class Session:
-    """The book's control loop (Algorithm 1.1), batched over `num_envs`, with checkpoints."""
+    """The book's control loop (Algorithm 1.1), batched over `num_envs`, with checkpoints.
 
-    def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int):
+    Log checkpoints (every log_frequency frames) add a train row; eval checkpoints (every
+    eval_frequency) add an eval row and write the dataframes, the model files and the resume
+    checkpoint, in that order, each atomically.
+    """
+
+    def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
+                 resume: bool = False, progress: bool = False):
         self.spec, self.run_dir, self.seed = spec, run_dir, seed
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
@@ -36,54 +47,91 @@ class Session:
         self.log_frequency = meta.log_frequency or meta.eval_frequency
         self.eval_frequency = meta.eval_frequency
         self.best_ma = -np.inf
+        self.resume_path = run_dir.path("model", f"{self.prename}_resume.pt")
+        if resume:
+            self._resume()
         self.tb = util.TensorBoardLogger(str(run_dir.path("log", self.prename)))
+        self.progress = ProgressLine(self.prename, self.env.max_frame, active=None if progress else False)
 
     def run(self) -> dict:
-        """Train to max_frame; return the session metrics."""
+        """Train to max_frame; return the session metrics. SIGINT/SIGTERM checkpoint and stop."""
         clock, env, agent = self.env.clock, self.env, self.agent
-        next_log, next_eval = self.log_frequency, self.eval_frequency
-        state = env.reset()
-        while not env.done:
-            action = agent.act(state)
-            next_state, reward, terminated, truncated, info = env.step(action)
-            agent.update(state, action, reward, info["final_obs"], terminated, truncated)
-            state = next_state
-            if clock.frame >= next_log:
-                next_log += self.log_frequency
-                self._log_checkpoint()
-            if clock.frame >= next_eval:
-                next_eval += self.eval_frequency
-                self._eval_checkpoint()
+        next_log, next_eval = (_next_multiple(clock.frame, f) for f in (self.log_frequency, self.eval_frequency))
+        state = env.reset(seed=self.seed + clock.frame if clock.frame else None)
+        with StopRequest() as stop:
+            while not env.done and not stop:
+                action = agent.act(state)
+                next_state, reward, terminated, truncated, info = env.step(action)
+                self._update(state, action, reward, info["final_obs"], terminated, truncated)
+                state = next_state
+                if clock.frame >= next_log:
+                    next_log += self.log_frequency
+                    self._log_checkpoint()
+                if clock.frame >= next_eval:
+                    next_eval += self.eval_frequency
+                    self._eval_checkpoint()
+                if clock.t % 64 == 0:
+                    self.progress.update(clock.frame, env.total_reward)
+        self.progress.close()
+        if stop:
+            self._interrupted(stop.signum)
         if not agent.metrics.rows["eval"] or agent.metrics.rows["eval"][-1]["frame"] != clock.frame:
             self._eval_checkpoint()
         return self._finish()
 
+    def _update(self, *transition) -> None:
+        try:
+            self.agent.update(*transition)
+        except NonFiniteError as err:
+            raise LabError(f"{self.prename}: {err} (frame {self.env.clock.frame}); the last good checkpoint "
+                           f"is in {self.run_dir.path('model', '')}: resume with train@{self.run_dir.root}") from err
+
     def _log_checkpoint(self) -> None:
         row = self.agent.metrics.add_row("train")
         self.tb.log_row(row, row["frame"])
-        log.info(f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
-                 f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | loss {row['loss']:.4g}")
+        log.log(logging.DEBUG if self.progress.active else logging.INFO,
+                f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
+                f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | loss {row['loss']:.4g}")
 
     def _eval_checkpoint(self) -> None:
         row = self.agent.metrics.add_row("eval")
-        self._check_finite(row)
         self._save_dfs()
         prepath = str(self.run_dir.path("model", self.prename))
         self.agent.save(prepath)
         if row["total_reward_ma"] > self.best_ma:
             self.best_ma = row["total_reward_ma"]
             self.agent.save(f"{prepath}_ckpt-best")
-
-    def _check_finite(self, row: dict) -> None:
-        """Stop before a diverged net overwrites the last good checkpoint."""
-        if row["opt_step"] > 0 and not np.isfinite(row["loss"]):
-            raise LabError(f"{self.prename}: loss is {row['loss']} at frame {row['frame']}; the last "
-                           f"good checkpoint is in {self.run_dir.path('model', '')}")
+        self._save_resume()
 
     def _save_dfs(self) -> None:
         for kind in ("train", "eval"):
             df = self.agent.metrics.df(kind)
             util.atomic_write_csv(df, self.run_dir.path("info", f"{self.prename}_session_df_{kind}.csv"))
+
+    def _save_resume(self) -> None:
+        session_state = {"best_ma": float(self.best_ma), "frame": self.env.clock.frame}
+        checkpoint.save(self.resume_path, session_state, self.agent, self.env,
+                        with_memory=self.spec.meta.checkpoint_memory)
+
+    def _resume(self) -> None:
+        """Continue from the resume checkpoint: state, then the dataframes up to its frame."""
+        state = checkpoint.load(self.resume_path)
+        session_state = checkpoint.restore(state, self.agent, self.env)
+        self.best_ma = session_state["best_ma"]
+        frame = session_state["frame"]
+        for kind in ("train", "eval"):
+            path = self.run_dir.path("info", f"{self.prename}_session_df_{kind}.csv")
+            df = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=analysis.COLUMNS)
+            self.agent.metrics.load_df(kind, df[df["frame"] <= frame])
+        log.info(f"{self.prename} resumes at frame {frame} from {self.resume_path}")
+
+    def _interrupted(self, signum: int) -> None:
+        self._save_dfs()
+        self._save_resume()
+        self.tb.close()
+        self.env.close()
+        raise Interrupted(f"{self.prename} stopped by signal {signum} at frame {self.env.clock.frame}; "
+                           f"checkpoint saved, resume with train@{self.run_dir.root}", signum)
 
     def _finish(self) -> dict:
         self._save_dfs()
@@ -99,7 +147,25 @@ class Session:
         return metrics
 
 
-def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int) -> dict | Exception:
+class Interrupted(LabError):
+    """A run stopped by SIGINT or SIGTERM after saving its checkpoint."""
+
+    def __init__(self, message: str, signum: int = 2):
+        super().__init__(message)
+        self.signum = signum
+        self.exit_code = 128 + signum
+
+    def __reduce__(self):
+        return Interrupted, (str(self), self.signum)
+
+
+def _next_multiple(frame: int, frequency: int) -> int:
+    """The first checkpoint frame after `frame` on the grid frequency, 2·frequency, ..."""
+    return (frame // frequency + 1) * frequency
+
+
+def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
+                resume: bool = False) -> dict | Exception:
     """Process entry point: rebuild the spec, run one session, return its metrics.
 
     A crash is logged with its traceback in the session's log and returned, not raised, so that
@@ -111,7 +177,13 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int)
     run_dir.write_spec(spec.name, spec_dict, prename, seed=seed, trial=trial, session=session)
     handler = logger.add_file_handler(str(run_dir.path("log", f"{prename}.log")))
     try:
-        return Session(spec, run_dir, trial, session, seed).run()
+        return Session(spec, run_dir, trial, session, seed, resume=resume, progress=session == 0).run()
+    except Interrupted as err:
+        log.warning(str(err))
+        return err
+    except LabError as err:  # the user's to fix: the message says what, no traceback needed
+        log.error(f"{prename}: {err}")
+        return err
     except Exception as err:  # noqa: BLE001
         log.error(f"{prename} crashed:\n{traceback.format_exc()}")
         return err
@@ -120,21 +192,29 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int)
 
 
 class Trial:
-    """`max_session` sessions of one spec over different seeds, in parallel processes."""
+    """`max_session` sessions of one spec over different seeds, in parallel processes.
 
-    def __init__(self, spec: Spec, run_dir: RunDir, trial: int = 0):
-        self.spec, self.run_dir, self.trial = spec, run_dir, trial
+    With `resume`, each session continues from its checkpoint in `run_dir`, with the seeds
+    the trial recorded there.
+    """
+
+    def __init__(self, spec: Spec, run_dir: RunDir, trial: int = 0, resume: bool = False):
+        self.spec, self.run_dir, self.trial, self.resume = spec, run_dir, trial, resume
         self.prename = RunDir.prename(spec.name, trial)
         self.seed = spec.meta.random_seed if spec.meta.random_seed is not None else _fresh_seed()
 
     def run(self) -> dict:
         spec_dict = spec_to_dict(self.spec)
-        n = self.spec.meta.max_session
-        seeds = [self.seed + s for s in range(n)]
+        seeds = self._recorded_seeds() if self.resume else \
+            [self.seed + s for s in range(self.spec.meta.max_session)]
         self.run_dir.write_spec(self.spec.name, spec_dict, self.prename, seeds=seeds, trial=self.trial)
         results = self._run_sessions(spec_dict, seeds)
         done = {s: m for s, m in results.items() if not isinstance(m, Exception)}
         errors = {s: e for s, e in results.items() if isinstance(e, Exception)}
+        interrupted = [e for e in errors.values() if isinstance(e, Interrupted)]
+        if interrupted:
+            raise Interrupted(f"{self.prename} stopped by signal; every session saved a checkpoint: "
+                              f"resume with train@{self.run_dir.root}", interrupted[0].signum)
         for s, err in errors.items():
             log.error(f"{self.prename}_s{s} crashed ({err.__class__.__name__}: {err}); "
                       f"the other sessions' data is kept")
@@ -145,8 +225,19 @@ class Trial:
                 f"{first}; see {self.run_dir.root / 'log'}")
         return self._analyse(done)
 
+    def _recorded_seeds(self) -> list[int]:
+        path = self.run_dir.path("", f"{self.prename}_spec.json")
+        if not path.exists():
+            raise LabError(f"cannot resume: {path} is missing, so {self.run_dir.root} is not a run folder")
+        seeds = util.read_json(path)["_run"]["seeds"]
+        if len(seeds) != self.spec.meta.max_session:
+            raise LabError(f"cannot resume {self.run_dir.root}: it has {len(seeds)} sessions, the spec "
+                           f"asks for meta.max_session {self.spec.meta.max_session}")
+        return seeds
+
     def _run_sessions(self, spec_dict: dict, seeds: list[int]) -> dict[int, dict | Exception]:
-        args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed) for s, seed in enumerate(seeds)]
+        args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed, self.resume)
+                for s, seed in enumerate(seeds)]
         if len(args) == 1:
             return {0: run_session(*args[0])}
         # one process per session, so a session killed outright cannot break the others
@@ -157,7 +248,9 @@ class Trial:
         for proc, (_, send) in zip(procs, pipes):
             proc.start()
             send.close()  # the child holds the only writer now, so its death ends recv()
-        results = {s: _receive(recv, proc) for s, ((recv, _), proc) in enumerate(zip(pipes, procs))}
+        # a signal to this process is passed on, so that every session checkpoints and stops
+        with StopRequest(on_signal=lambda signum: _signal_all(procs, signum)):
+            results = {s: _receive(recv, proc) for s, ((recv, _), proc) in enumerate(zip(pipes, procs))}
         for proc in procs:
             proc.join()
         return results
@@ -188,6 +281,12 @@ def _receive(recv, proc) -> dict | Exception:
     except EOFError:
         proc.join()
         return RuntimeError(f"session process exited with code {proc.exitcode} before reporting")
+
+
+def _signal_all(procs, signum: int) -> None:
+    for proc in procs:
+        if proc.is_alive():
+            os.kill(proc.pid, signum)
 
 
 def _fresh_seed() -> int:

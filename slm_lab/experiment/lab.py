@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger
@@ -10,33 +13,65 @@ from slm_lab.spec import Spec, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
-LATER_MODES = {"search": "search (Ray Tune experiments)", "eval": "eval", "train@": "resume (train@)",
-               "enjoy@": "enjoy@"}
+DATA_DIR = Path("data")
+LATER_MODES = {"search": "search (Ray Tune experiments)", "eval": "eval"}
+ALL_MODES = "dev, train, search, eval, train@{run_dir|latest}, enjoy@{session_spec_file}"
 
 
-def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None) -> dict:
-    """Run one spec in `mode` and return the trial's metrics."""
+def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None,
+            episodes: int = 5, record: bool = False) -> dict | list[float]:
+    """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns)."""
     _check_mode(mode)
     spec = load_spec(spec_file, spec_name, sets)
+    if mode.startswith("enjoy@"):
+        from slm_lab.experiment.enjoy import enjoy, session_spec_path
+
+        return enjoy(spec, session_spec_path(mode.removeprefix("enjoy@"), spec_file), episodes, record)
+    if mode.startswith("train@"):
+        return _train(spec, find_run_dir(spec.name, mode.removeprefix("train@")), mode, sets, resume=True)
     if mode == "dev":
         spec = dev_spec(spec)
-    run_dir = RunDir.create(spec.name)
-    run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
+    return _train(spec, _create_run_dir(spec.name), mode, sets)
+
+
+def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bool = False) -> dict:
     logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    if not resume:
+        run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
     log.info(f"{mode} {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, "
              f"{spec.meta.max_session} session(s), {spec.env.max_frame} frames) → {run_dir.root}")
-    metrics = Trial(spec, run_dir).run()
+    metrics = Trial(spec, run_dir, resume=resume).run()
     _report(spec, run_dir, metrics)
     return metrics
 
 
 def _check_mode(mode: str) -> None:
-    for prefix, name in LATER_MODES.items():
-        if mode == prefix or (prefix.endswith("@") and mode.startswith(prefix)):
-            raise LabError(f"mode '{mode}': {name} is not available yet; available modes: dev, train")
-    if mode not in ("dev", "train"):
-        raise LabError(f"unknown mode '{mode}'; expected one of dev, train, search, eval, "
-                       f"train@{{run_dir|latest}}, enjoy@{{session_spec_file}}")
+    if mode in LATER_MODES:
+        raise LabError(f"mode '{mode}': {LATER_MODES[mode]} is not available yet; "
+                       "available modes: dev, train, train@, enjoy@")
+    if mode not in ("dev", "train") and not mode.startswith(("train@", "enjoy@")):
+        raise LabError(f"unknown mode '{mode}'; expected one of {ALL_MODES}")
+
+
+def _create_run_dir(spec_name: str) -> RunDir:
+    try:
+        return RunDir.create(spec_name, DATA_DIR)
+    except OSError as err:
+        raise LabError(f"cannot write the run folder under '{DATA_DIR.resolve()}': {err.strerror or err}") from err
+
+
+def find_run_dir(spec_name: str, target: str) -> RunDir:
+    """`train@latest`: the newest data/{spec_name}_* folder; else the folder given."""
+    if target == "latest":
+        pattern = re.compile(rf"{re.escape(spec_name)}_\d{{4}}(_\d\d){{2}}_\d{{6}}(_\d+)?")
+        runs = sorted(p for p in DATA_DIR.glob(f"{spec_name}_*") if p.is_dir() and pattern.fullmatch(p.name))
+        if not runs:
+            raise LabError(f"train@latest: no run of '{spec_name}' under {DATA_DIR.resolve()}")
+        return RunDir(runs[-1])
+    path = Path(target)
+    if not path.is_dir():
+        raise LabError(f"train@{target}: no such run folder")
+    return RunDir(path)
 
 
 def dev_spec(spec: Spec) -> Spec:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 from pathlib import Path
 
@@ -18,7 +19,14 @@ class RunDir:
 
     @classmethod
     def create(cls, spec_name: str, data_dir: str | Path = "data") -> RunDir:
-        run = cls(Path(data_dir) / f"{spec_name}_{util.get_ts()}")
+        root = Path(data_dir) / f"{spec_name}_{util.get_ts()}"
+        for i in itertools.count(1):  # two runs started in the same second get their own folders
+            try:
+                root.mkdir(parents=True)
+                break
+            except FileExistsError:
+                root = root.with_name(f"{spec_name}_{util.get_ts()}_{i}")
+        run = cls(root)
         for sub in SUBDIRS:
             (run.root / sub).mkdir(parents=True, exist_ok=True)
         return run

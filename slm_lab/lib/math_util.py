@@ -76,3 +76,67 @@ def periodic_decay(start_val: float, end_val: float, start_step: int, end_step: 
     x = (step - start_step) / ((end_step - start_step) / frequency)
     val = end_val + 0.5 * (start_val - end_val) * (1 + math.cos(x)) * (1 - x / frequency)
     return max(val, end_val)
+
+
+# Actor-critic targets (book ch. 6). Inputs are (T,) or (T, num_envs) along time dim 0.
+# `next_v_preds` are V(s'_t) of every step's true successor (the final observation where an
+# episode ended), so a truncated step bootstraps from its own final state, and a terminated
+# step does not bootstrap at all. The batch's last step is cut and bootstraps too.
+
+
+def calc_nstep_returns(rewards: torch.Tensor, terminateds: torch.Tensor, truncateds: torch.Tensor,
+                       next_v_preds: torch.Tensor, gamma: float) -> torch.Tensor:
+    """n-step returns to the batch's end (A3C, Mnih et al. 2016, Algorithm S3).
+
+        R_t = r_t + γ (1 − term_t) [cut_t V(s'_t) + (1 − cut_t) R_{t+1}]
+
+    cut_t: the episode was truncated at t, or t is the batch's last step. With T steps the
+    first step gets a T-step return, the last a 1-step TD target.
+    """
+    not_term = 1.0 - terminateds.to(rewards.dtype)
+    cut = truncateds.to(rewards.dtype).clone()
+    cut[-1] = 1.0
+    returns = torch.empty_like(rewards)
+    future = torch.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        future = rewards[t] + gamma * not_term[t] * (cut[t] * next_v_preds[t] + (1.0 - cut[t]) * future)
+        returns[t] = future
+    return returns
+
+
+def calc_gaes(rewards: torch.Tensor, terminateds: torch.Tensor, truncateds: torch.Tensor,
+              v_preds: torch.Tensor, next_v_preds: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+    """Generalised advantage estimates (Schulman et al. 2016, eq. 10 and 16).
+
+        δ_t = r_t + γ (1 − term_t) V(s'_t) − V(s_t)
+        A_t = δ_t + γ λ (1 − done_t) A_{t+1},   done = term | trunc, A_T = 0
+
+    The sum stops at any episode end (and at the batch's end); where the end is a truncation,
+    δ_t already holds the bootstrap from the final observation.
+    """
+    not_term = 1.0 - terminateds.to(rewards.dtype)
+    not_done = not_term * (1.0 - truncateds.to(rewards.dtype))
+    deltas = rewards + gamma * not_term * next_v_preds - v_preds
+    gaes = torch.empty_like(rewards)
+    future = torch.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        future = deltas[t] + gamma * lam * not_done[t] * future
+        gaes[t] = future
+    return gaes
+
+
+def standardize(x: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
+    """(x − mean) / (std + eps) over all elements; a single element is only centred."""
+    if x.numel() < 2:
+        return x - x.mean()
+    return (x - x.mean()) / (x.std() + eps)
+
+
+def symlog(x: torch.Tensor) -> torch.Tensor:
+    """sign(x) ln(1 + |x|) (DreamerV3, Hafner et al. 2023): squashes large value targets."""
+    return torch.sign(x) * torch.log1p(x.abs())
+
+
+def symexp(x: torch.Tensor) -> torch.Tensor:
+    """The inverse of symlog."""
+    return torch.sign(x) * torch.expm1(x.abs())

@@ -39,3 +39,4 @@ class MetaSpec(SpecModel):
     search_resources: dict[str, float] = Field(default_factory=dict)
     search_scheduler: dict[str, Any] | None = None
     random_seed: int | None = None
+    checkpoint_memory: bool = False  # also checkpoint a replay memory for train@ (size-checked)

@@ -18,3 +18,16 @@ class CrashOnSeed1001(gym.Env):
     def step(self, action):
         self.t += 1
         return np.full(2, self.t / 5, np.float32), float(action), self.t >= 5, False, {}
+
+
+class NanReward(CrashOnSeed1001):
+    """Rewards turn NaN after 300 steps: a diverging run in miniature."""
+
+    def reset(self, *, seed=None, options=None):
+        self.steps = getattr(self, "steps", 0)
+        return super().reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.steps += 1
+        obs, reward, terminated, truncated, info = super().step(action)
+        return obs, float("nan") if self.steps > 300 else reward, terminated, truncated, info

@@ -78,6 +78,26 @@ class Algorithm(ABC):
     def update(self) -> None:
         """Per-step bookkeeping: schedules, target networks."""
 
+    def state_dict(self) -> dict:
+        """Everything a resume restores: nets, optimisers, lr schedulers and decay schedules.
+
+        Schedules are found among the attributes, so an algorithm cannot forget one; an
+        algorithm with more state (target nets, log alpha) extends this.
+        """
+        from slm_lab.agent.algorithm.policy_util import Schedule
+
+        return {"nets": {k: v.state_dict() for k, v in self.nets.items()},
+                "optims": {k: v.state_dict() for k, v in self.optims.items()},
+                "lr_schedulers": {k: v.state_dict() for k, v in self.lr_schedulers.items()},
+                "schedules": {k: v.state_dict() for k, v in vars(self).items() if isinstance(v, Schedule)}}
+
+    def load_state_dict(self, state: dict) -> None:
+        for group in ("nets", "optims", "lr_schedulers"):
+            for k, v in getattr(self, group).items():
+                v.load_state_dict(state[group][k])
+        for k, v in state["schedules"].items():
+            getattr(self, k).load_state_dict(v)
+
     def save(self, prepath: str) -> None:
         """Write `{prepath}_{net}_model.pt` and `{prepath}_{net}_optim.pt` for every net."""
         from slm_lab.agent.net import net_util

@@ -13,6 +13,10 @@ from slm_lab.lib.error import LabError
 from slm_lab.spec.base import SpecModel
 
 
+class NonFiniteError(LabError):
+    """A NaN or inf loss or gradient; the weights were left as they were."""
+
+
 class NetSpec(SpecModel):
     """Keys every net type shares; each net's `Spec` adds its architecture keys.
 
@@ -77,6 +81,10 @@ class Net(nn.Module):
         optim.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = net_util.clip_grad_norm(self.parameters(), self.clip_grad_val)
+        if not torch.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
+            raise NonFiniteError(f"{'loss' if not torch.isfinite(loss) else 'gradient norm'} is "
+                                 f"{float(loss) if not torch.isfinite(loss) else float(grad_norm)} "
+                                 f"at optimiser step {clock.opt_step}")
         if global_net is not None:
             net_util.push_grads(self, global_net)
         optim.step()

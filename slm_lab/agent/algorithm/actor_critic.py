@@ -1,0 +1,180 @@
+"""Advantage Actor-Critic, A2C (Mnih et al. 2016; book ch. 6, Algorithm 6.1).
+
+    L = policy_loss_coef · (−E[A_t log π(a_t|s_t)]) − β H[π] + val_loss_coef · loss_fn(V(s_t), V_t^tar)
+
+Advantages come from GAE when `lam` is set (Schulman et al. 2016), else from n-step returns
+over `num_step_returns` steps (the rollout length), else from the returns over the memory's
+batch (Monte Carlo with an episodic memory). Every target bootstraps from V of the true final
+observation at a truncation and stops at a termination (math_util.calc_nstep_returns/calc_gaes).
+
+`net.shared`: one net with a value head beside the policy heads, trained on the summed loss;
+else a separate critic net with its own optimiser (`critic_optim_spec`, or the actor's when
+`use_same_optim`).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import torch
+
+from slm_lab.agent.algorithm import policy_util
+from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.reinforce import Reinforce
+from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+from slm_lab.agent.net import net_util
+from slm_lab.lib import math_util
+
+
+class RunningStd:
+    """Running std of value targets (Welford/Chan merge per batch): VecNormalize-style scaling.
+
+    Targets and predictions are divided by max(std, 1) and clipped, so the critic's loss has a
+    stable scale however large the returns are (the original's normalize_v_targets).
+    """
+
+    def __init__(self, clip: float = 10.0):
+        self.count, self.mean, self.m2, self.clip = 0, 0.0, 0.0, clip
+
+    def update(self, x: torch.Tensor) -> None:
+        n, mean = x.numel(), float(x.mean())
+        delta, total = mean - self.mean, self.count + n
+        self.m2 += float(((x - mean) ** 2).sum()) + delta ** 2 * self.count * n / total
+        self.mean += delta * n / total
+        self.count = total
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        std = max(np.sqrt(self.m2 / max(self.count, 1)), 1.0)
+        return (x / std).clamp(-self.clip, self.clip)
+
+
+class ActorCritic(Reinforce):
+    class Spec(Reinforce.Spec):
+        lam: float | None = None
+        num_step_returns: int | None = None
+        policy_loss_coef: float = 1.0
+        val_loss_coef: float = 1.0
+        # standardised per batch as both generations of the original lab do ("standardize" = true)
+        normalize_advantages: bool | Literal["standardize"] = True
+        normalize_v_targets: bool = False
+        symlog: bool = False  # the critic learns symlog(V) (DreamerV3), for large returns
+
+    def __init__(self, spec, memory, env):
+        # Reinforce.__init__ would build a policy-only net; the nets are built here instead
+        super(Reinforce, self).__init__(spec, memory, env)
+        a = self.algorithm_spec
+        self.shared = spec.agent.net.shared
+        self._build_nets(spec.agent.net, env)
+        self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
+        self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
+        self.entropy = NAN
+        self.v_norm = RunningStd() if a.normalize_v_targets else None
+        self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
+        self._set_rollout(a.num_step_returns or a.training_frequency)
+
+    def _set_rollout(self, steps: int) -> None:
+        """A batch memory trains every `steps` vector steps: the rollout the targets span."""
+        if isinstance(self.memory, OnPolicyBatchReplay) and not isinstance(self.memory, OnPolicyReplay):
+            self.memory.capacity = steps
+
+    def _build_nets(self, net_spec, env) -> None:
+        pd_dim = policy_util.get_pdparam_dim(self.algorithm_spec.action_pdtype, env.action_space)
+        pd_dims = pd_dim if isinstance(pd_dim, list) else [pd_dim]
+        actor_optim = net_spec.actor_optim_spec or net_spec.optim_spec
+        critic_optim = actor_optim if net_spec.use_same_optim else (
+            net_spec.critic_optim_spec or net_spec.optim_spec)
+        actor_spec = net_spec.model_copy(update={"optim_spec": actor_optim})
+        if self.shared:
+            self.net = self.add_net("net", actor_spec, env.state_dim, [*pd_dims, 1])
+        else:
+            self.net = self.add_net("net", actor_spec, env.state_dim, pd_dim)
+            critic_spec = net_spec.model_copy(update={"optim_spec": critic_optim})
+            self.critic_net = self.add_net("critic_net", critic_spec, env.state_dim, 1)
+
+    def forward(self, states: torch.Tensor) -> tuple[torch.Tensor | list[torch.Tensor], torch.Tensor]:
+        """(pdparam, raw value output) for a batch of states; one pass when the net is shared."""
+        if self.shared:
+            out = self.net(states)
+            pdparam = out[0] if len(out) == 2 else out[:-1]
+            return pdparam, out[-1].squeeze(-1)
+        return self.net(states), self.critic_net(states).squeeze(-1)
+
+    def calc_v(self, states: torch.Tensor) -> torch.Tensor:
+        """V(s) in return units."""
+        raw = self.net(states)[-1].squeeze(-1) if self.shared else self.critic_net(states).squeeze(-1)
+        return self._to_value(raw)
+
+    def _to_value(self, raw: torch.Tensor) -> torch.Tensor:
+        return math_util.symexp(raw) if self.algorithm_spec.symlog else raw
+
+    @torch.no_grad()
+    def act(self, state: np.ndarray) -> np.ndarray:
+        a = self.algorithm_spec
+        x = torch.from_numpy(state)
+        pdparam = self.forward(x)[0] if self.shared else self.net(x)
+        action, _ = policy_util.sample_action(
+            a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
+        return action.numpy()
+
+    @torch.no_grad()
+    def calc_advs_v_targets(self, batch: dict[str, torch.Tensor],
+                            v_preds: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Advantages and value targets over a (T, num_envs) batch (see the module docstring)."""
+        a = self.algorithm_spec
+        next_v = self.calc_v(batch["next_states"])
+        r, term, trunc = batch["rewards"], batch["terminateds"], batch["truncateds"]
+        if a.lam is not None:
+            advs = math_util.calc_gaes(r, term, trunc, v_preds, next_v, a.gamma, a.lam)
+            return advs, advs + v_preds
+        v_targets = math_util.calc_nstep_returns(r, term, trunc, next_v, a.gamma)
+        return v_targets - v_preds, v_targets
+
+    def calc_policy_loss(self, pd, actions: torch.Tensor, advs: torch.Tensor) -> torch.Tensor:
+        """−policy_loss_coef · E[A log π(a|s)] − β H[π] (book eq. 6.13, with the entropy bonus)."""
+        a = self.algorithm_spec
+        if a.normalize_advantages:
+            advs = math_util.standardize(advs)
+        entropy = pd.entropy().mean()
+        self.entropy = entropy.detach()
+        return -a.policy_loss_coef * (pd.log_prob(actions) * advs).mean() - self.entropy_coef.val * entropy
+
+    def calc_val_loss(self, raw_v: torch.Tensor, v_targets: torch.Tensor) -> torch.Tensor:
+        """val_loss_coef · loss_fn(V(s), V^tar), in symlog or running-std units when asked."""
+        a = self.algorithm_spec
+        if a.symlog:
+            v_targets = math_util.symlog(v_targets)
+        if self.v_norm is not None:
+            self.v_norm.update(v_targets)
+            raw_v, v_targets = self.v_norm.normalize(raw_v), self.v_norm.normalize(v_targets)
+        return a.val_loss_coef * self.loss_fn(raw_v, v_targets)
+
+    def train(self) -> torch.Tensor:
+        if not self.memory.ready:
+            return NAN
+        batch = self.memory.sample()
+        valid = batch.get("valid")  # an episodic memory's steps of finished episodes
+        pdparam, raw_v = self.forward(batch["states"])
+        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v.detach()))
+        actions = batch["actions"]
+        if valid is not None:
+            pdparam = [p[valid] for p in pdparam] if isinstance(pdparam, list) else pdparam[valid]
+            raw_v, advs, v_targets, actions = raw_v[valid], advs[valid], v_targets[valid], actions[valid]
+        pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)
+        policy_loss = self.calc_policy_loss(pd, actions, advs)
+        val_loss = self.calc_val_loss(raw_v, v_targets)
+        self.loss = self.step_nets(policy_loss, val_loss)
+        return self.loss
+
+    def step_nets(self, policy_loss: torch.Tensor, val_loss: torch.Tensor) -> torch.Tensor:
+        """One optimiser step: on the summed loss for a shared net, else one per net."""
+        if self.shared:
+            loss = policy_loss + val_loss
+            self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        else:
+            self.grad_norm = self.net.train_step(
+                policy_loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+            self.critic_net.train_step(
+                val_loss, self.optims["critic_net"], self.lr_schedulers["critic_net"], self.clock)
+            loss = policy_loss + val_loss
+        return loss.detach()

@@ -1,0 +1,141 @@
+"""DQN family (book ch. 4 and 5): VanillaDQN, DQN with a target network, Double DQN.
+
+    y = r + γ (1 − terminated) Q_eval(s', argmax_a' Q_select(s', a')),   L = loss_fn(Q(s, a), y)
+
+| class      | Q_select   | Q_eval     | reference                  |
+|------------|------------|------------|----------------------------|
+| VanillaDQN | net        | net        | Mnih et al. 2013           |
+| DQN        | target_net | target_net | Mnih et al. 2015           |
+| DoubleDQN  | net        | target_net | van Hasselt et al. 2016    |
+
+Truncated steps bootstrap from the final observation (Pardo et al. 2018); terminal ones do not.
+With PrioritizedReplay the per-transition loss is weighted by the importance-sampling weights
+and |y − Q(s, a)| becomes the new priorities.
+
+Schedule keys keep the original lab's meaning: training is due every `training_frequency`
+transitions (a vector step adds num_envs) after `training_start_step` transitions (the memory
+decides); each time, `training_iter` batches are sampled and each is trained on
+`training_batch_iter` times. The target net is updated every `net.update_frequency` frames:
+"replace" copies the net, "polyak" sets target ← polyak_coef · net + (1 − polyak_coef) · target.
+"""
+
+from __future__ import annotations
+
+import torch
+from pydantic import Field
+
+from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.sarsa import SARSA
+from slm_lab.agent.net import net_util
+
+
+class VanillaDQN(SARSA):
+    """Q-learning with experience replay: the max over next actions of the same net."""
+
+    class Spec(SARSA.Spec):
+        training_batch_iter: int = Field(1, ge=1)
+        training_iter: int = Field(1, ge=1)
+        training_start_step: int | None = Field(None, ge=0)  # None: memory batch_size
+
+    def __init__(self, spec, memory, env):
+        super().__init__(spec, memory, env)
+        # elementwise, so that PER's importance-sampling weights can weigh each transition
+        self.loss_fn = net_util.get_loss_fn({**spec.agent.net.loss_spec, "reduction": "none"})
+
+    @property
+    def select_net(self) -> torch.nn.Module:
+        return self.net
+
+    @property
+    def eval_net(self) -> torch.nn.Module:
+        return self.net
+
+    def calc_q_loss(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(loss, |TD error|) of a replay batch."""
+        gamma = self.algorithm_spec.gamma
+        q_sa = self.net(batch["states"]).gather(-1, batch["actions"].long().unsqueeze(-1)).squeeze(-1)
+        with torch.no_grad():
+            next_q = self.eval_net(batch["next_states"])
+            select_q = next_q if self.select_net is self.eval_net else self.select_net(batch["next_states"])
+            next_q_max = next_q.gather(-1, select_q.argmax(dim=-1, keepdim=True)).squeeze(-1)
+            target = batch["rewards"] + gamma * (~batch["terminateds"]) * next_q_max
+        losses = self.loss_fn(q_sa, target)
+        weights = batch.get("weights")
+        loss = losses.mean() if weights is None else (weights * losses).mean()
+        return loss, (target - q_sa.detach()).abs()
+
+    def train(self) -> torch.Tensor:
+        if not self.memory.ready:
+            return NAN
+        a = self.algorithm_spec
+        total = torch.zeros((), device=self.device)
+        for _ in range(a.training_iter):
+            batch = self.to_device(self.memory.sample())
+            for _ in range(a.training_batch_iter):
+                loss, td_error = self.calc_q_loss(batch)
+                self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"],
+                                                     self.clock)
+                total += loss.detach()
+                if hasattr(self.memory, "update_priorities"):
+                    self.memory.update_priorities(td_error)
+        self.loss = total / (a.training_iter * a.training_batch_iter)
+        return self.loss
+
+
+class DQN(VanillaDQN):
+    """DQN with a target network that both selects and evaluates the next action."""
+
+    net_names = ("net", "target_net")
+
+    def init_nets(self, net_spec, in_dim, out_dim: int) -> None:
+        super().init_nets(net_spec, in_dim, out_dim)
+        from slm_lab.agent.net import NETS
+
+        # not in self.nets: it has no optimiser, and it is rebuilt from net by update()
+        self.target_net = NETS[net_spec.type](net_spec, in_dim, out_dim)
+        net_util.copy(self.net, self.target_net)
+        self.target_net.requires_grad_(False)
+        self.update_frequency = net_spec.update_frequency
+
+    @property
+    def select_net(self) -> torch.nn.Module:
+        return self.target_net
+
+    @property
+    def eval_net(self) -> torch.nn.Module:
+        return self.target_net
+
+    def update(self) -> None:
+        super().update()
+        frame, freq = self.clock.frame, self.update_frequency
+        if frame // freq > (frame - self.env.num_envs) // freq:  # a multiple of freq was passed
+            self.update_target()
+
+    def update_target(self) -> None:
+        if self.net.net_spec.update_type == "replace":
+            net_util.copy(self.net, self.target_net)
+        else:
+            net_util.polyak_update(self.net, self.target_net, self.net.net_spec.polyak_coef)
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "target_net": self.target_net.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.target_net.load_state_dict(state["target_net"])
+
+    def save(self, prepath: str) -> None:
+        super().save(prepath)
+        net_util.save(self.target_net, f"{prepath}_target_net_model.pt")
+
+    def load(self, prepath: str) -> None:
+        super().load(prepath)
+        net_util.load(self.target_net, f"{prepath}_target_net_model.pt")
+
+
+class DoubleDQN(DQN):
+    """The online net selects the next action and the target net evaluates it."""
+
+    @property
+    def select_net(self) -> torch.nn.Module:
+        return self.net

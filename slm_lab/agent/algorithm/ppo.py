@@ -1,0 +1,107 @@
+"""Proximal Policy Optimization, PPO-clip (Schulman et al. 2017; book ch. 7, Algorithm 7.2).
+
+    r_t(θ) = π_θ(a_t|s_t) / π_old(a_t|s_t)
+    L^CLIP = −E[min(r_t A_t, clip(r_t, 1 − ε, 1 + ε) A_t)]          (eq. 7 of the paper)
+    L      = L^CLIP − β H[π] + val_loss_coef · L^VF
+
+Each rollout of `time_horizon` vector steps (× num_envs samples) gets GAE advantages once,
+under the rollout's policy π_old, then `training_epoch` passes of shuffled minibatches of
+`minibatch_size`. ε follows `clip_eps_spec`. With `clip_vloss` the value loss is clipped around
+the rollout's predictions as in CleanRL/baselines: ½ max((V − V^tar)², (V_clip − V^tar)²).
+"""
+
+from __future__ import annotations
+
+import torch
+from pydantic import Field
+
+from slm_lab.agent.algorithm import policy_util
+from slm_lab.agent.algorithm.actor_critic import ActorCritic
+from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+from slm_lab.lib import math_util
+from slm_lab.lib.error import LabError
+from slm_lab.spec.base import ScheduleSpec
+
+
+def clip_loss(log_probs: torch.Tensor, old_log_probs: torch.Tensor, advs: torch.Tensor,
+              clip_eps: float) -> torch.Tensor:
+    """L^CLIP = −mean(min(r A, clip(r, 1 − ε, 1 + ε) A)); the log-ratio is clamped so exp cannot overflow."""
+    ratios = torch.exp((log_probs - old_log_probs).clamp(-20.0, 20.0))
+    return -torch.min(ratios * advs, ratios.clamp(1.0 - clip_eps, 1.0 + clip_eps) * advs).mean()
+
+
+def clipped_val_loss(v: torch.Tensor, old_v: torch.Tensor, v_targets: torch.Tensor,
+                     clip_eps: float) -> torch.Tensor:
+    """½ mean(max((V − V^tar)², (old_V + clip(V − old_V, ±ε) − V^tar)²))."""
+    v_clipped = old_v + (v - old_v).clamp(-clip_eps, clip_eps)
+    return 0.5 * torch.max((v - v_targets) ** 2, (v_clipped - v_targets) ** 2).mean()
+
+
+class PPO(ActorCritic):
+    class Spec(ActorCritic.Spec):
+        lam: float | None = 0.95
+        clip_eps_spec: ScheduleSpec = ScheduleSpec(start_val=0.2)
+        time_horizon: int = Field(128, ge=1)  # vector steps per rollout
+        minibatch_size: int = Field(64, ge=1)
+        training_epoch: int = Field(4, ge=1)
+        clip_vloss: bool = False
+        clip_val_loss: bool = False  # the book's name for clip_vloss
+
+    def __init__(self, spec, memory, env):
+        if not isinstance(memory, OnPolicyBatchReplay) or isinstance(memory, OnPolicyReplay):
+            raise LabError(f"{type(self).__name__} needs memory OnPolicyBatchReplay, got {type(memory).__name__}")
+        super().__init__(spec, memory, env)
+        self.clip_eps = policy_util.Schedule(self.algorithm_spec.clip_eps_spec)
+        self._set_rollout(self.algorithm_spec.time_horizon)
+
+    @torch.no_grad()
+    def rollout_batch(self) -> dict[str, torch.Tensor]:
+        """The rollout flattened to (T · num_envs, ...) with advantages, targets and π_old's log-probs."""
+        batch = self.memory.sample()
+        pdparam, raw_v = self.forward(batch["states"])
+        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v))
+        pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)
+        data = {"states": batch["states"], "actions": batch["actions"], "advs": advs,
+                "v_targets": v_targets, "old_log_probs": pd.log_prob(batch["actions"]), "old_raw_v": raw_v}
+        n = advs.numel()
+        return {k: v.reshape(n, *v.shape[advs.dim():]) for k, v in data.items()}
+
+    def calc_minibatch_loss(self, mb: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy loss L^CLIP − β H, value loss) of one minibatch."""
+        a, eps = self.algorithm_spec, self.clip_eps.val
+        pdparam, raw_v = self.forward(mb["states"])
+        pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
+        # standardised per minibatch, as baselines and SB3 do
+        advs = math_util.standardize(mb["advs"]) if a.normalize_advantages else mb["advs"]
+        entropy = pd.entropy().mean()
+        self.entropy = entropy.detach()
+        policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) \
+            - self.entropy_coef.val * entropy
+        if a.clip_vloss or a.clip_val_loss:
+            v_targets = math_util.symlog(mb["v_targets"]) if a.symlog else mb["v_targets"]
+            val_loss = a.val_loss_coef * clipped_val_loss(raw_v, mb["old_raw_v"], v_targets, eps)
+        else:
+            val_loss = self.calc_val_loss(raw_v, mb["v_targets"])
+        return policy_loss, val_loss
+
+    def train(self) -> torch.Tensor:
+        if not self.memory.ready:
+            return NAN
+        a, data = self.algorithm_spec, self.rollout_batch()
+        n = data["advs"].shape[0]
+        total, count = torch.zeros(()), 0
+        for _ in range(a.training_epoch):
+            for idx in torch.randperm(n).split(min(a.minibatch_size, n)):
+                policy_loss, val_loss = self.calc_minibatch_loss({k: v[idx] for k, v in data.items()})
+                total += self.step_nets(policy_loss, val_loss)
+                count += 1
+        self.loss = total / count
+        return self.loss
+
+    def update(self) -> None:
+        super().update()
+        self.clip_eps.update(self.clock.frame)
+
+    def metrics(self) -> dict[str, float]:
+        return {**super().metrics(), "clip_eps": self.clip_eps.val}

@@ -1,0 +1,164 @@
+"""Experience replay (Lin 1992; Mnih et al. 2015; book ch. 4.3): a preallocated numpy ring buffer.
+
+Transitions are laid out (time, env): one vector step fills one time row for every env, so the
+next state of (t, e) is the state of (t + 1, e) and is not stored twice. Only where an episode
+ended (done) is the successor different — the true final observation, which the env gives in
+info["final_obs"] — and only those rows are written into `final_states`. That array is made with
+np.zeros, whose pages the OS maps lazily, so for image states only the done rows cost memory.
+The successor of the newest row is kept in `latest_next` until the next step arrives.
+
+Training is due (`ready`) when the count of stored transitions passes a multiple of the
+algorithm's `training_frequency` and exceeds `training_start_step` (default: batch_size), as in
+the original lab, which counted transitions, so a vector step adds num_envs of them.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import torch
+from pydantic import Field, field_validator
+
+from slm_lab.agent.memory.base import Memory, MemorySpec
+
+COUNTERS = ("head", "size", "seen_size", "last_sample_seen")
+STATE_DTYPES = {"float32": np.float32, "float16": np.float16, "uint8": np.uint8}
+
+
+class Replay(Memory):
+    """Uniform replay; with `use_cer` (Combined Experience Replay, Zhang & Sutton 2017) each batch
+    ends with the transitions added since the previous batch (at most batch_size of them)."""
+
+    class Spec(MemorySpec):
+        batch_size: int = Field(32, ge=1)
+        max_size: int = Field(10000, ge=1)
+        use_cer: bool = False
+        # None: uint8 for uint8 observations (images), else float32
+        state_dtype: Literal["float32", "float16", "uint8"] | None = None
+
+        @field_validator("max_size", mode="before")
+        @classmethod
+        def _int_size(cls, v):
+            """The original files write sizes like 1e6."""
+            return int(v) if isinstance(v, float) and v.is_integer() else v
+
+    def __init__(self, memory_spec: Spec, algorithm_spec, env):
+        super().__init__(memory_spec, algorithm_spec, env)
+        self.batch_size = memory_spec.batch_size
+        self.use_cer = memory_spec.use_cer
+        self.num_envs = env.num_envs
+        self.rows = max(1, memory_spec.max_size // self.num_envs)  # time rows of the ring
+        self.max_size = self.rows * self.num_envs
+        self.training_frequency = max(1, getattr(algorithm_spec, "training_frequency", 1))
+        start = getattr(algorithm_spec, "training_start_step", None)
+        self.training_start_step = self.batch_size if start is None else start
+        self.state_dtype = self._state_dtype(memory_spec.state_dtype, env)
+        self.buffers: dict[str, np.ndarray] | None = None  # made on the first update
+        self.head = 0  # next time row to write
+        self.size = 0  # filled time rows
+        self.seen_size = 0  # transitions seen since the start
+        self.last_sample_seen = 0  # seen_size at the last sample (CER)
+        self._ready = False
+        self.batch_idxs: np.ndarray | None = None  # flat row*num_envs + env of the last sample
+
+    @staticmethod
+    def _state_dtype(name: str | None, env) -> np.dtype:
+        if name is not None:
+            return STATE_DTYPES[name]
+        return np.uint8 if getattr(env.observation_space, "dtype", None) == np.uint8 else np.float32
+
+    def _allocate(self, state: np.ndarray, action: np.ndarray) -> dict[str, np.ndarray]:
+        n, e, obs = self.rows, self.num_envs, state.shape[1:]
+        action_dtype = np.int64 if np.issubdtype(action.dtype, np.integer) else np.float32
+        return {"states": np.zeros((n, e, *obs), self.state_dtype),
+                "final_states": np.zeros((n, e, *obs), self.state_dtype),
+                "actions": np.zeros((n, e, *action.shape[1:]), action_dtype),
+                "rewards": np.zeros((n, e), np.float32),
+                "terminateds": np.zeros((n, e), bool), "truncateds": np.zeros((n, e), bool)}
+
+    def update(self, state, action, reward, next_state, terminated, truncated) -> None:
+        """Store one vector step: O(num_envs) copies, plus the final observations of done envs."""
+        action = np.asarray(action)
+        if self.buffers is None:
+            self.buffers = self._allocate(state, action)
+            self.latest_next = np.zeros_like(self.buffers["states"][0])
+        b, t = self.buffers, self.head
+        b["states"][t] = state
+        b["actions"][t] = action.reshape(b["actions"].shape[1:])
+        b["rewards"][t] = reward
+        b["terminateds"][t] = terminated
+        b["truncateds"][t] = truncated
+        done = terminated | truncated
+        if done.any():
+            b["final_states"][t, done] = next_state[done]
+        self.latest_next[:] = next_state
+        self.head = (t + 1) % self.rows
+        self.size = min(self.size + 1, self.rows)
+        self._count(self.num_envs)
+
+    def _count(self, n: int) -> None:
+        """Training is due when a multiple of training_frequency was passed by these n transitions."""
+        f, before = self.training_frequency, self.seen_size
+        self.seen_size += n
+        self._ready = self.seen_size > self.training_start_step and self.seen_size // f > before // f
+
+    @property
+    def ready(self) -> bool:
+        return self._ready
+
+    @property
+    def nbytes(self) -> int:
+        return 0 if self.buffers is None else sum(b.nbytes for b in self.buffers.values())
+
+    def state_dict(self) -> dict:
+        """Counters and buffers (as tensors, so a checkpoint loads with weights_only)."""
+        counters = {k: getattr(self, k) for k in COUNTERS}
+        if self.buffers is None:
+            return {"counters": counters, "buffers": None}
+        arrays = {**self.buffers, "latest_next": self.latest_next}
+        return {"counters": counters, "buffers": {k: torch.from_numpy(v) for k, v in arrays.items()}}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k, v in state["counters"].items():
+            setattr(self, k, v)
+        if state["buffers"] is not None:
+            self.buffers = {k: v.numpy() for k, v in state["buffers"].items()}
+            self.latest_next = self.buffers.pop("latest_next")
+
+    def sample_idxs(self, batch_size: int) -> np.ndarray:
+        """Uniform flat indices (time row * num_envs + env) over the filled rows."""
+        return np.random.randint(self.size * self.num_envs, size=batch_size)
+
+    def _apply_cer(self, idxs: np.ndarray) -> np.ndarray:
+        """Put the transitions added since the last sample at the end of the batch."""
+        num_new = min(self.seen_size - self.last_sample_seen, len(idxs), self.size * self.num_envs)
+        self.last_sample_seen = self.seen_size
+        if num_new > 0:
+            newest = ((self.head - 1) % self.rows) * self.num_envs + self.num_envs - 1
+            idxs[-num_new:] = (newest - np.arange(num_new)[::-1]) % self.max_size
+        return idxs
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """A batch of batch_size transitions as tensors (states float32)."""
+        idxs = self.sample_idxs(self.batch_size)
+        if self.use_cer:
+            idxs = self._apply_cer(idxs)
+        self.batch_idxs = idxs
+        return self._gather(idxs)
+
+    def _gather(self, idxs: np.ndarray) -> dict[str, torch.Tensor]:
+        b = self.buffers
+        t, e = np.divmod(idxs, self.num_envs)
+        terminated, truncated = b["terminateds"][t, e], b["truncateds"][t, e]
+        next_states = b["states"][(t + 1) % self.rows, e]
+        newest = t == (self.head - 1) % self.rows
+        next_states[newest] = self.latest_next[e[newest]]
+        done = terminated | truncated
+        next_states[done] = b["final_states"][t[done], e[done]]
+        return {"states": torch.from_numpy(b["states"][t, e].astype(np.float32, copy=False)),
+                "actions": torch.from_numpy(b["actions"][t, e]),
+                "rewards": torch.from_numpy(b["rewards"][t, e]),
+                "next_states": torch.from_numpy(next_states.astype(np.float32, copy=False)),
+                "terminateds": torch.from_numpy(terminated), "truncateds": torch.from_numpy(truncated),
+                "dones": torch.from_numpy(done)}
