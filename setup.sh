@@ -9,9 +9,11 @@ PY=${PYTHON:-python3}
 stamp=.venv/.slm_lab_installed
 want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup: installing into .venv (log: .venv/setup.log)"
   torch_pin=$(grep -o '"torch==[^"]*"' pyproject.toml | tr -d '"')
-  .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q "$torch_pin"
-  .venv/bin/python -m pip install -q -e '.[dev]'
+  pip() { .venv/bin/python -m pip install -q "$@" >>.venv/setup.log 2>&1 || { cat .venv/setup.log; exit 1; }; }
+  pip --upgrade pip
+  pip "$torch_pin"
+  pip -e '.[dev]'
   echo "$want" > "$stamp"
 fi

@@ -23,15 +23,23 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record"))
 
 
-@app.command(help="Run SPEC_NAME from SPEC_FILE in MODE (dev or train). No arguments: the demo.")
+@app.command(help=(
+    "Run SPEC_NAME from SPEC_FILE in MODE. No arguments: the demo.\n\n"
+    "Examples:\n\n"
+    "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
+    "  python run_lab.py benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
+    "  slm-lab run my_spec.yaml my_spec train --set env=CartPole-v1\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME train@latest\n\n"
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --episodes 3 --record"))
 def run(
     spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
     spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
     mode: str = typer.Argument("train", help=(
         "dev (1 session, ≤10k frames, verbose), train (one Trial), train@{run_dir|latest} (resume, "
-        "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint)")),
+        "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint), "
+        "eval@{session_spec_file} (score the best checkpoint over --episodes)")),
     sets: list[str] = typer.Option([], "--set", "-s", help="fill a ${var} in the spec: --set var=value (repeatable)"),
-    episodes: int = typer.Option(5, help="enjoy@: episodes to play"),
+    episodes: int = typer.Option(5, help="enjoy@ / eval@: episodes to play"),
     record: bool = typer.Option(False, "--record", help="enjoy@: write an MP4 video beside the session spec"),
 ) -> None:
     if spec_file is None:

@@ -66,7 +66,7 @@ def test_missing_spec_name(tmp_path):
     assert "'t'" in result.stderr and "s" in result.stderr
 
 
-@pytest.mark.parametrize("mode", ["search", "eval"])
+@pytest.mark.parametrize("mode", ["search"])
 def test_later_modes_say_not_available_yet(mode, tmp_path):
     path = write(tmp_path, "s.json", json.dumps({"s": GOOD}))
     result = run_cli(path, "s", mode, cwd=tmp_path)
@@ -120,7 +120,7 @@ def test_missing_and_corrupt_checkpoints(tmp_path):
     assert result.returncode == 2 and "corrupt" in result.stderr
     (run / "model" / "s_t0_s0_ckpt-best_net_model.pt").unlink()
     result = run_cli(str(run / "s_t0_spec.json"), "s", "enjoy@s_t0_s0", cwd=tmp_path)
-    assert result.returncode == 2 and "no checkpoint to enjoy" in result.stderr
+    assert result.returncode == 2 and "no checkpoint to play" in result.stderr
 
 
 def test_nan_loss_stops_with_the_checkpoint_to_resume_from(tmp_path):

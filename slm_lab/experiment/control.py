@@ -16,6 +16,7 @@ from slm_lab.agent.agent import Agent
 from slm_lab.agent.net.base import NonFiniteError
 from slm_lab.env import make_env
 from slm_lab.experiment import analysis, checkpoint
+from slm_lab.experiment.evaluate import RigorousEval
 from slm_lab.experiment.progress import ProgressLine
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
@@ -47,6 +48,7 @@ class Session:
         self.log_frequency = meta.log_frequency or meta.eval_frequency
         self.eval_frequency = meta.eval_frequency
         self.best_ma = -np.inf
+        self.rigorous_eval = RigorousEval(spec, seed, self.env) if meta.rigorous_eval else None
         self.resume_path = run_dir.path("model", f"{self.prename}_resume.pt")
         if resume:
             self._resume()
@@ -94,7 +96,8 @@ class Session:
                 f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | loss {row['loss']:.4g}")
 
     def _eval_checkpoint(self) -> None:
-        row = self.agent.metrics.add_row("eval")
+        ret = self.rigorous_eval(self.agent) if self.rigorous_eval else None
+        row = self.agent.metrics.add_row("eval", total_reward=ret)
         self._save_dfs()
         prepath = str(self.run_dir.path("model", self.prename))
         self.agent.save(prepath)
@@ -128,8 +131,7 @@ class Session:
     def _interrupted(self, signum: int) -> None:
         self._save_dfs()
         self._save_resume()
-        self.tb.close()
-        self.env.close()
+        self._close()
         raise Interrupted(f"{self.prename} stopped by signal {signum} at frame {self.env.clock.frame}; "
                            f"checkpoint saved, resume with train@{self.run_dir.root}", signum)
 
@@ -142,9 +144,14 @@ class Session:
             plot.plot_session(self.agent.metrics.df(kind),
                               self.run_dir.path("graph", f"{self.prename}_session_graph_{kind}.png"),
                               f"{self.prename} ({kind})")
+        self._close()
+        return metrics
+
+    def _close(self) -> None:
         self.tb.close()
         self.env.close()
-        return metrics
+        if self.rigorous_eval:
+            self.rigorous_eval.close()
 
 
 class Interrupted(LabError):

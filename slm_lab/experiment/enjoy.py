@@ -1,42 +1,36 @@
-"""`enjoy@`: replay a trained session's best checkpoint without training, optionally on video."""
+"""`enjoy@` and `eval@`: play a trained session's best checkpoint without training."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from slm_lab.agent.agent import Agent
-from slm_lab.env import make_env
+from slm_lab.env import Env, make_env
 from slm_lab.experiment import checkpoint
+from slm_lab.experiment.evaluate import EVAL_SEED_OFFSET, run_episodes
+from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.lib import logger
+from slm_lab.lib import util
 from slm_lab.lib.error import LabError
 from slm_lab.spec import Spec
 
-log = logger.get_logger(__name__)
 
-
-def session_spec_path(target: str, spec_file: str) -> Path:
+def session_spec_path(mode: str, spec_file: str) -> Path:
     """`enjoy@X`: X is a session spec file, or a prename like `name_t0_s0` beside SPEC_FILE."""
+    target = mode.partition("@")[2]
     for path in (Path(target), Path(spec_file).parent / f"{target}_spec.json"):
         if path.is_file():
             return path
-    raise LabError(f"enjoy@{target}: no session spec file {target} (nor {target}_spec.json beside {spec_file})")
+    raise LabError(f"{mode}: no session spec file {target} (nor {target}_spec.json beside {spec_file})")
 
 
 def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool) -> list[float]:
-    """Run `episodes` episodes with the best checkpoint of the session `spec_path` names."""
-    run_dir = RunDir(spec_path.parent)
-    prename = spec_path.name.removesuffix("_spec.json")
-    spec = spec.model_copy(deep=True)
-    spec.env.num_envs = 1
-    env = make_env(spec.env, seed=0, render_mode="rgb_array" if record else None)
-    agent = Agent(spec, env)
-    prepath = run_dir.path("model", f"{prename}_ckpt-best")
-    _load(agent, env, str(prepath), run_dir.path("model", f"{prename}_resume.pt"))
-    returns, frames = _play(agent, env, episodes, record)
+    """Play `episodes` episodes, print their returns, and with `record` write an MP4."""
+    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
+    agent, env = _trained_agent(spec, run_dir, prename, num_envs=1, render=record)
+    returns, frames = run_episodes(agent, env, episodes, render=record)
     for i, ret in enumerate(returns):
         print(f"{prename} episode {i}: return {ret:.2f}")
     print(f"{prename}: mean return {np.mean(returns):.2f} over {episodes} episodes")
@@ -48,28 +42,39 @@ def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool) -> list[floa
     return returns
 
 
-def _load(agent: Agent, env, prepath: str, resume_path: Path) -> None:
+def evaluate(spec: Spec, spec_path: Path, episodes: int) -> dict:
+    """Score the best checkpoint over `episodes` fresh episodes into info/{prename}_eval_metrics.json."""
+    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
+    agent, env = _trained_agent(spec, run_dir, prename, num_envs=spec.env.num_envs, render=False)
+    returns = np.array(run_episodes(agent, env, episodes)[0])
+    env.close()
+    metrics = {"episodes": episodes, "mean_return": returns.mean(), "std_return": returns.std(),
+               "min_return": returns.min(), "max_return": returns.max(),
+               "strength": returns.mean() - get_random_baseline(env.name)}
+    path = run_dir.path("info", f"{prename}_eval_metrics.json")
+    util.atomic_write_json(path, metrics)
+    print(f"{prename}: mean return {metrics['mean_return']:.2f} ± {metrics['std_return']:.2f} over "
+          f"{episodes} episodes → {path}")
+    return metrics
+
+
+def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, render: bool) -> tuple[Agent, Env]:
+    spec = spec.model_copy(deep=True)
+    spec.env.num_envs = num_envs
+    env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None)
+    agent = Agent(spec, env)
+    prepath = str(run_dir.path("model", f"{prename}_ckpt-best"))
     try:
         agent.load(prepath)
     except FileNotFoundError as err:
-        raise LabError(f"no checkpoint to enjoy: {err.filename} does not exist") from err
+        raise LabError(f"no checkpoint to play: {err.filename} does not exist") from err
     except Exception as err:  # noqa: BLE001 - any unreadable checkpoint means the same to the user
         raise LabError(f"checkpoint {prepath}_*.pt is corrupt or does not fit the spec ({err})") from err
+    resume_path = run_dir.path("model", f"{prename}_resume.pt")
     if env.obs_norm is not None and resume_path.exists():  # the statistics the policy was trained on
-        env.load_state_dict({**checkpoint.load(resume_path)["env"], "clock": env.clock.state_dict()})
-
-
-@torch.no_grad()
-def _play(agent: Agent, env, episodes: int, record: bool) -> tuple[list[float], list[np.ndarray]]:
-    returns, frames = [], []
-    state = env.reset()
-    while len(returns) < episodes:
-        if record:
-            frames.append(env.u_env.envs[0].render())
-        state, _, terminated, truncated, _ = env.step(agent.act(state))
-        if terminated[0] or truncated[0]:
-            returns.append(float(env.last_returns[0]))
-    return returns, frames
+        env.obs_norm.load_state_dict(checkpoint.load(resume_path)["env"]["obs_norm"])
+        env.obs_norm.frozen = True
+    return agent, env
 
 
 def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:

@@ -14,8 +14,8 @@ from slm_lab.spec import Spec, load_spec, spec_to_dict
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
 DATA_DIR = Path("data")
-LATER_MODES = {"search": "search (Ray Tune experiments)", "eval": "eval"}
-ALL_MODES = "dev, train, search, eval, train@{run_dir|latest}, enjoy@{session_spec_file}"
+LATER_MODES = {"search": "search (Ray Tune experiments)"}
+ALL_MODES = "dev, train, search, train@{run_dir|latest}, enjoy@{session_spec_file}, eval@{session_spec_file}"
 
 
 def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None,
@@ -23,10 +23,13 @@ def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | No
     """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns)."""
     _check_mode(mode)
     spec = load_spec(spec_file, spec_name, sets)
-    if mode.startswith("enjoy@"):
-        from slm_lab.experiment.enjoy import enjoy, session_spec_path
+    if mode.startswith(("enjoy@", "eval@")):
+        from slm_lab.experiment import enjoy
 
-        return enjoy(spec, session_spec_path(mode.removeprefix("enjoy@"), spec_file), episodes, record)
+        spec_path = enjoy.session_spec_path(mode, spec_file)
+        if mode.startswith("eval@"):
+            return enjoy.evaluate(spec, spec_path, episodes)
+        return enjoy.enjoy(spec, spec_path, episodes, record)
     if mode.startswith("train@"):
         return _train(spec, find_run_dir(spec.name, mode.removeprefix("train@")), mode, sets, resume=True)
     if mode == "dev":
@@ -48,8 +51,8 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
 def _check_mode(mode: str) -> None:
     if mode in LATER_MODES:
         raise LabError(f"mode '{mode}': {LATER_MODES[mode]} is not available yet; "
-                       "available modes: dev, train, train@, enjoy@")
-    if mode not in ("dev", "train") and not mode.startswith(("train@", "enjoy@")):
+                       "available modes: dev, train, train@, enjoy@, eval@")
+    if mode not in ("dev", "train") and not mode.startswith(("train@", "enjoy@", "eval@")):
         raise LabError(f"unknown mode '{mode}'; expected one of {ALL_MODES}")
 
 

@@ -97,3 +97,12 @@ def test_enjoy_writes_a_video(tmp_path):
     assert result.stdout.count("return") == 3
     video = run_dir / "s_t0_s0_enjoy.mp4"
     assert video.stat().st_size > 1000
+
+
+def test_eval_scores_the_best_checkpoint(tmp_path):
+    assert run(tmp_path, write_spec(tmp_path, 2000), "s", "train").returncode == 0
+    run_dir = next(tmp_path.glob("data/s_*"))
+    result = run(tmp_path, str(run_dir / "s_t0_spec.json"), "s", "eval@s_t0_s0", "--episodes", "4")
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((run_dir / "info" / "s_t0_s0_eval_metrics.json").read_text())
+    assert metrics["episodes"] == 4 and metrics["min_return"] <= metrics["mean_return"] <= metrics["max_return"]

@@ -79,3 +79,22 @@ def test_reinforce_learns_cartpole(tmp_path):
     run_dir = RunDir.create("rf", tmp_path)
     metrics = Session(spec, run_dir, 0, 0, seed=42).run()
     assert metrics["total_reward_ma"] > 100, metrics
+
+
+def test_reinforce_trains_on_continuous_actions():
+    d = spec_dict(max_frame=400, memory="OnPolicyBatchReplay", training_frequency=50, num_envs=2)
+    d["env"]["name"] = "Pendulum-v1"
+    d["agent"]["net"]["optim_spec"] = {"name": "Adam", "lr": 0.01}
+    spec = load_spec_dict(d)
+    env = make_env(spec.env, seed=0)
+    agent = Agent(spec, env)
+    state = env.reset()
+    before = [p.clone() for p in agent.algorithm.net.parameters()]
+    for _ in range(50):
+        action = agent.act(state)
+        assert action.shape == (2, 1) and action.dtype == np.float32
+        next_state, reward, terminated, truncated, info = env.step(action)
+        agent.update(state, action, reward, info["final_obs"], terminated, truncated)
+        state = next_state
+    assert np.isfinite(agent.algorithm.loss.item()) and env.clock.opt_step == 1
+    assert any(not torch.equal(a, b) for a, b in zip(before, agent.algorithm.net.parameters()))

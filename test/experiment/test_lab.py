@@ -1,0 +1,29 @@
+import pytest
+
+from slm_lab.experiment import lab
+from slm_lab.lib.error import LabError
+from slm_lab.spec import load_spec
+
+
+def test_dev_spec_is_one_small_session():
+    spec = load_spec("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole")
+    dev = lab.dev_spec(spec)
+    assert (dev.meta.max_session, dev.env.max_frame) == (1, lab.DEV_MAX_FRAME)
+    assert dev.meta.eval_frequency == 1000 and dev.meta.log_frequency == 1000
+    assert spec.meta.max_session == 4  # the loaded spec is left as it was
+
+
+@pytest.mark.parametrize("mode, message", [("search", "not available yet"), ("eval", "unknown mode .eval."),
+                                           ("trian", "unknown mode 'trian'")])
+def test_modes(mode, message):
+    with pytest.raises(LabError, match=message):
+        lab.run_lab("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", mode)
+
+
+def test_latest_run_dir_matches_the_spec_name_exactly(tmp_path, monkeypatch):
+    monkeypatch.setattr(lab, "DATA_DIR", tmp_path)
+    (tmp_path / "a_2026_01_01_000000").mkdir()
+    (tmp_path / "a_b_2026_02_01_000000").mkdir()  # another spec whose name starts with a_
+    assert lab.find_run_dir("a", "latest").root.name == "a_2026_01_01_000000"
+    with pytest.raises(LabError, match="no run of 'c'"):
+        lab.find_run_dir("c", "latest")
