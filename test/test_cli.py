@@ -131,3 +131,11 @@ def test_nan_loss_stops_with_the_checkpoint_to_resume_from(tmp_path):
                             capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
     assert "loss is nan" in result.stderr and "train@" in result.stderr
+
+
+def test_convnet_on_vector_observations(tmp_path):
+    spec = json.loads(json.dumps(GOOD))
+    spec["agent"]["net"] = {"type": "ConvNet", "conv_hid_layers": [[8, 3, 1]], "optim_spec": {"name": "Adam", "lr": 0.01}}
+    result = run_cli(write(tmp_path, "s.json", json.dumps({"s": spec})), "s", "train", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
+    assert "needs image observations" in result.stderr and "(4,)" in result.stderr

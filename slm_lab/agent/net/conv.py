@@ -1,0 +1,100 @@
+"""Convolutional nets for image observations (book ch. 5.5 / 14.2; Mnih et al. 2015's Atari net)."""
+
+from __future__ import annotations
+
+import torch
+from pydantic import field_validator
+from torch import nn
+
+from slm_lab.agent.net import net_util
+from slm_lab.agent.net.base import Net, NetSpec
+from slm_lab.agent.net.mlp import MLPNet
+from slm_lab.lib.error import LabError
+
+
+class ConvNet(Net):
+    """Conv layers, then fully connected layers, then one Linear head per out_dim entry.
+
+    Each `conv_hid_layers` entry is [out_channels, kernel, stride, padding, dilation] (the last
+    two may be left out). Input is channel-first (C, H, W); `normalize` scales uint8 pixels by
+    1/255 inside the net, so replay memories can keep frames as uint8.
+    """
+
+    class Spec(NetSpec):
+        conv_hid_layers: list[list[int]]
+        fc_hid_layers: list[int] = []
+        hid_layers_activation: str = "relu"
+        out_layer_activation: str | list[str | None] | None = None
+        init_fn: str | None = None
+        normalize: bool = False
+        batch_norm: bool = False
+
+        @field_validator("conv_hid_layers")
+        @classmethod
+        def _check_conv(cls, v: list[list[int]]) -> list[list[int]]:
+            for layer in v:
+                if not 3 <= len(layer) <= 5:
+                    raise ValueError(f"each conv layer is [out_channels, kernel, stride, padding, "
+                                     f"dilation] (3 to 5 numbers), got {layer}")
+            return v
+
+        @field_validator("hid_layers_activation")
+        @classmethod
+        def _check_activation(cls, v: str) -> str:
+            return net_util.check_activation(v)
+
+        @field_validator("init_fn")
+        @classmethod
+        def _check_init_fn(cls, v: str | None) -> str | None:
+            return net_util.check_init_fn(v)
+
+    def __init__(self, net_spec: Spec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
+        super().__init__(net_spec, in_dim, out_dim)
+        if not isinstance(in_dim, (tuple, list, torch.Size)) or len(in_dim) != 3:
+            shape = tuple(in_dim) if isinstance(in_dim, (tuple, list, torch.Size)) else (in_dim,)
+            raise LabError(f"net type {type(self).__name__} needs image observations of shape (channels, "
+                           f"height, width); this env's observations have shape {shape}: use MLPNet")
+        channels = [in_dim[0]] + [layer[0] for layer in net_spec.conv_hid_layers]
+        self.conv = nn.Sequential(*[m for c_in, layer in zip(channels, net_spec.conv_hid_layers)
+                                    for m in self._conv_layer(c_in, layer)])
+        with torch.no_grad():  # infer the flattened conv output size from a dummy frame
+            conv_dim = self.conv(torch.zeros(1, *in_dim)).flatten(1).shape[1]
+        dims = [conv_dim, *net_spec.fc_hid_layers]
+        self.fc = nn.Sequential(*[m for d_in, d_out in zip(dims[:-1], dims[1:])
+                                  for m in (nn.Linear(d_in, d_out), net_util.get_activation(net_spec.hid_layers_activation))])
+        self.multi_head = isinstance(out_dim, (list, tuple))
+        out_dims = list(out_dim) if self.multi_head else [out_dim]
+        acts = net_spec.out_layer_activation
+        acts = acts if isinstance(acts, list) else [acts] * len(out_dims)
+        self.heads = nn.ModuleList(MLPNet._head(dims[-1], d, a) for d, a in zip(out_dims, acts))
+        if net_spec.init_fn is not None:
+            net_util.init_params(self, net_spec.init_fn, net_spec.hid_layers_activation)
+        self.to(self.device)
+
+    def _conv_layer(self, in_channels: int, layer: list[int]) -> list[nn.Module]:
+        out_channels, kernel, stride, *rest = layer
+        padding, dilation = (rest + [0, 1][len(rest):])[:2]
+        conv = nn.Conv2d(in_channels, out_channels, kernel, stride, padding, dilation)
+        norm = [nn.BatchNorm2d(out_channels)] if self.net_spec.batch_norm else []
+        return [conv, *norm, net_util.get_activation(self.net_spec.hid_layers_activation)]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
+        x = x.float() / 255.0 if self.net_spec.normalize else x.float()
+        z = self.fc(self.conv(x).flatten(1))
+        outs = [head(z) for head in self.heads]
+        return outs if self.multi_head else outs[0]
+
+
+class DuelingConvNet(ConvNet):
+    """ConvNet with dueling heads (Wang et al. 2016): Q = V + A − mean A."""
+
+    class Spec(ConvNet.Spec):
+        pass
+
+    def __init__(self, net_spec: Spec, in_dim: tuple[int, ...], out_dim: int):
+        super().__init__(net_spec, in_dim, [1, out_dim])
+        self.out_dim = out_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        v, adv = super().forward(x)
+        return v + adv - adv.mean(dim=-1, keepdim=True)

@@ -1,0 +1,51 @@
+import pytest
+import torch
+
+from slm_lab.agent.net.conv import ConvNet, DuelingConvNet
+from slm_lab.lib.error import LabError
+
+BOOK_CONV = [[32, 8, 4, 0, 1], [64, 4, 2, 0, 1], [32, 3, 1, 0, 1]]  # the book's Atari conv_hid_layers
+
+
+def spec(cls=ConvNet, **kw):
+    return cls.Spec(type=cls.__name__, conv_hid_layers=BOOK_CONV, fc_hid_layers=[512], normalize=True, **kw)
+
+
+def test_book_atari_conv_output_shape():
+    net = ConvNet(spec(), (4, 84, 84), 6)
+    # 84 → (84 − 8)/4 + 1 = 20 → (20 − 4)/2 + 1 = 9 → (9 − 3)/1 + 1 = 7: 32 channels × 7 × 7
+    assert net.fc[0].in_features == 32 * 7 * 7
+    assert net(torch.zeros(5, 4, 84, 84, dtype=torch.uint8)).shape == (5, 6)
+
+
+def test_multi_head_and_padding():
+    s = ConvNet.Spec(type="ConvNet", conv_hid_layers=[[8, 3, 1, 1]], fc_hid_layers=[])
+    net = ConvNet(s, (1, 5, 5), [2, 1])
+    assert net.fc[0:].__len__() == 0 and net.heads[0].in_features == 8 * 5 * 5  # padding 1 keeps 5×5
+    pi, v = net(torch.zeros(3, 1, 5, 5))
+    assert pi.shape == (3, 2) and v.shape == (3, 1)
+
+
+def test_normalize_scales_pixels():
+    s = ConvNet.Spec(type="ConvNet", conv_hid_layers=[[1, 1, 1]], normalize=True)
+    net = ConvNet(s, (1, 1, 1), 1)
+    assert torch.allclose(net.conv[0](torch.full((1, 1, 1, 1), 255.0) / 255.0),
+                          net.conv[0](torch.ones(1, 1, 1, 1)))
+
+
+def test_dueling_conv_mean_advantage_is_zero():
+    net = DuelingConvNet(spec(DuelingConvNet), (4, 84, 84), 3)
+    x = torch.rand(2, 4, 84, 84) * 255
+    q = net(x)
+    v, adv = ConvNet.forward(net, x)
+    assert torch.allclose(q.mean(-1, keepdim=True), v, atol=1e-5)
+
+
+def test_vector_observation_is_a_clear_error():
+    with pytest.raises(LabError, match=r"needs image observations .* shape \(4,\)"):
+        ConvNet(spec(), (4,), 2)
+
+
+def test_bad_conv_layer_spec():
+    with pytest.raises(ValueError, match="out_channels, kernel, stride"):
+        ConvNet.Spec(type="ConvNet", conv_hid_layers=[[32, 8]])
