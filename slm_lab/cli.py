@@ -20,7 +20,10 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
     "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train@latest       # resume the newest run of SPEC_NAME\n\n"
-    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record"))
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME search [--ray-address HOST:PORT]   # Ray Tune experiment\n\n"
+    "  slm-lab plot data/RUN_A data/RUN_B --out compare.png   # overlay trial curves\n\n"
+    "  slm-lab retro data/RUN                 # regenerate a run folder's metrics and graphs"))
 
 
 @app.command(help=(
@@ -35,12 +38,15 @@ def run(
     spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
     spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
     mode: str = typer.Argument("train", help=(
-        "dev (1 session, ≤10k frames, verbose), train (one Trial), train@{run_dir|latest} (resume, "
+        "dev (1 session, ≤10k frames, verbose), train (one Trial), search (an Experiment of trials "
+        "on Ray Tune), train@{run_dir|latest} (resume, "
         "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint), "
         "eval@{session_spec_file} (score the best checkpoint over --episodes)")),
     sets: list[str] = typer.Option([], "--set", "-s", help="fill a ${var} in the spec: --set var=value (repeatable)"),
     episodes: int = typer.Option(5, help="enjoy@ / eval@: episodes to play"),
     record: bool = typer.Option(False, "--record", help="enjoy@: write an MP4 video beside the session spec"),
+    ray_address: str = typer.Option(None, "--ray-address", envvar="RAY_ADDRESS", help=(
+        "search: run on the Ray cluster at this address (e.g. 10.0.0.5:6379) instead of in-process")),
 ) -> None:
     if spec_file is None:
         spec_file, spec_name, mode = DEMO
@@ -49,7 +55,28 @@ def run(
         raise LabError("give SPEC_NAME after SPEC_FILE (or no arguments for the demo)")
     from slm_lab.experiment.lab import run_lab
 
-    run_lab(spec_file, spec_name, mode, _parse_sets(sets), episodes=episodes, record=record)
+    run_lab(spec_file, spec_name, mode, _parse_sets(sets), episodes=episodes, record=record,
+            ray_address=ray_address)
+
+
+@app.command(help="Overlay the mean return curves (total_reward_ma) of every trial of the run folders in one PNG.")
+def plot(
+    run_dirs: list[str] = typer.Argument(..., help="run folders, e.g. data/ppo_cartpole_2026_01_01_120000"),
+    out: str = typer.Option("multi_trial_graph.png", "--out", "-o", help="PNG file to write"),
+    title: str = typer.Option(None, help="graph title"),
+) -> None:
+    from slm_lab.experiment.retro import plot_runs
+
+    count = plot_runs(run_dirs, out, title)
+    typer.echo(f"{count} trial curve(s) → {out}")
+
+
+@app.command(help="Retro-analysis: regenerate a finished run folder's metrics and graphs from its files.")
+def retro(run_dir: str = typer.Argument(..., help="a run folder under data/")) -> None:
+    from slm_lab.experiment.retro import retro_analyse
+
+    summary = retro_analyse(run_dir)
+    typer.echo(f"{summary['spec_name']}: {len(summary['trials'])} trial(s) analysed in {run_dir}")
 
 
 @app.command("random-baseline", help="Measure random-policy returns of envs into the lab's baseline table.")

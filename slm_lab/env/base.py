@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+from slm_lab.env import wrappers
 from slm_lab.env.clock import Clock
 from slm_lab.env.normalize import RunningNorm
 from slm_lab.lib.error import LabError, did_you_mean
@@ -28,7 +29,8 @@ from slm_lab.spec.sections import EnvSpec
 logger = get_logger(__name__)
 
 RECENT_SIZE = 100  # finished-episode returns kept for metrics, at least one per env
-PLANNED_KEYS = ("frame_op", "frame_op_len", "life_loss_info")  # Atari preprocessing, later
+ATARI_SKIP = 4  # frames per agent step (MaxAndSkip)
+ATARI_FRAME_OP_LEN = 4  # the book's and Mnih et al.'s stack, also for v5 specs that give none
 
 
 def _ensure_registered(name: str) -> None:
@@ -43,30 +45,59 @@ def _ensure_registered(name: str) -> None:
 
 
 def _check_spec(env_spec: EnvSpec) -> None:
-    """Fails early, with the env name, on an unknown id or a key that is not built yet."""
-    for key in PLANNED_KEYS:
-        if getattr(env_spec, key) not in (None, False):
-            raise LabError(f"env '{env_spec.name}': '{key}' is not implemented yet")
+    """Fails early, with the env name, on an unknown id or preprocessing keys that do not fit it."""
     if _is_class_path(env_spec.name):
         _env_class(env_spec.name)
+    else:
+        _ensure_registered(env_spec.name)
+        if env_spec.name not in gym.registry:
+            hint = did_you_mean(env_spec.name, gym.registry.keys())
+            raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
+    if wrappers.is_atari(env_spec.name):
         return
-    _ensure_registered(env_spec.name)
-    if env_spec.name not in gym.registry:
-        hint = did_you_mean(env_spec.name, gym.registry.keys())
-        raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
+    if env_spec.life_loss_info:
+        raise LabError(f"env '{env_spec.name}': life_loss_info needs an Atari (ALE) env")
+    if env_spec.frame_op is not None and env_spec.frame_op_len is None:
+        raise LabError(f"env '{env_spec.name}': frame_op '{env_spec.frame_op}' needs frame_op_len")
 
 
-def make_single_env(env_spec: EnvSpec, render_mode: str | None = None) -> gym.Env:
-    """One sub-env with its wrapper chain: the one place per-env preprocessing goes."""
+def make_single_env(env_spec: EnvSpec, render_mode: str | None = None, training: bool = True) -> gym.Env:
+    """One sub-env with its wrapper chain: the one place per-env preprocessing goes.
+
+    `training` False (eval, enjoy, random baselines) plays full Atari games: no life-loss ends.
+    """
     kwargs: dict[str, Any] = {"render_mode": render_mode} if render_mode else {}
     if env_spec.repeat_action_probability is not None:
         kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
     if _is_class_path(env_spec.name):
         env = _env_class(env_spec.name)(**kwargs)
-        return gym.wrappers.TimeLimit(env, env_spec.max_t) if env_spec.max_t else env
+        return _stack_frames(gym.wrappers.TimeLimit(env, env_spec.max_t) if env_spec.max_t else env, env_spec)
     _ensure_registered(env_spec.name)
+    if wrappers.is_atari(env_spec.name):
+        return _make_atari(env_spec, kwargs, training)
     # max_episode_steps replaces the id's registered TimeLimit rather than stacking a second one
-    return gym.make(env_spec.name, max_episode_steps=env_spec.max_t, **kwargs)
+    return _stack_frames(gym.make(env_spec.name, max_episode_steps=env_spec.max_t, **kwargs), env_spec)
+
+
+def _make_atari(env_spec: EnvSpec, kwargs: dict[str, Any], training: bool) -> gym.Env:
+    """An ALE game with the book's preprocessing (wrappers.wrap_atari).
+
+    frameskip=1 because MaxAndSkip does the skipping (ALE/*-v5 ids would skip 4 on their own);
+    their sticky actions (0.25) stay unless the spec sets repeat_action_probability. max_t counts
+    agent steps, so the emulator's limit is max_t · 4 frames, below the return tracking.
+    """
+    max_frames = env_spec.max_t * ATARI_SKIP if env_spec.max_t else None
+    env = gym.make(env_spec.name, max_episode_steps=max_frames, frameskip=1, obs_type="grayscale", **kwargs)
+    return wrappers.wrap_atari(env, training, env_spec.frame_op or "concat",
+                               env_spec.frame_op_len or ATARI_FRAME_OP_LEN,
+                               episodic_life=env_spec.life_loss_info is not False)
+
+
+def _stack_frames(env: gym.Env, env_spec: EnvSpec) -> gym.Env:
+    """frame_op over the last frame_op_len observations, e.g. the seq_len a RecurrentNet reads."""
+    if env_spec.frame_op is None and env_spec.frame_op_len is None:
+        return env
+    return wrappers.FrameStack(env, env_spec.frame_op or "concat", env_spec.frame_op_len)
 
 
 def _is_class_path(name: str) -> bool:
@@ -97,22 +128,28 @@ def _action_info(space: gym.Space, name: str) -> tuple[bool, int]:
 class Env:
     """A vector env of `num_envs` copies of one gymnasium id; see docs/CONTRACTS.md."""
 
-    def __init__(self, env_spec: EnvSpec, seed: int | None = None, render_mode: str | None = None):
+    def __init__(self, env_spec: EnvSpec, seed: int | None = None, render_mode: str | None = None,
+                 training: bool = True):
         _check_spec(env_spec)
         self.name = env_spec.name
+        self.training = training
+        # Atari episodes (lives, in training) are not games: scores come from wrappers.GameReturn
+        self.is_atari = wrappers.is_atari(self.name)
         self.num_envs = env_spec.num_envs
         self.max_frame = env_spec.max_frame
         self.max_t = env_spec.max_t
         self.reward_scale = env_spec.reward_scale
         self.seed = seed
-        make_fn = functools.partial(make_single_env, env_spec, render_mode)
-        # copy=False: step() converts to float32 anyway, which already makes the copy we own
+        make_fn = functools.partial(make_single_env, env_spec, render_mode, training)
+        # copy=False: _process_obs already makes the copy we own
         self.u_env = SyncVectorEnv([make_fn] * self.num_envs, copy=False,
                                    autoreset_mode=AutoresetMode.SAME_STEP)
         self.observation_space = self.u_env.single_observation_space
         self.action_space = self.u_env.single_action_space
         self.is_discrete, self.action_dim = _action_info(self.action_space, self.name)
         self.state_dim: tuple[int, ...] = self.observation_space.shape
+        # uint8 images stay uint8 end to end (4x less memory; a ConvNet with normalize scales them)
+        self.is_image = self.observation_space.dtype == np.uint8 and len(self.state_dim) >= 2
         self.clock = Clock(self.max_frame, self.num_envs)
         self.obs_norm = RunningNorm(self.state_dim) if env_spec.normalize_state else None
         self._reset_seed = seed
@@ -133,20 +170,25 @@ class Env:
         self._recent = np.full(max(RECENT_SIZE, n), np.nan)  # ring of finished returns
 
     def reset(self, seed: int | None = None) -> np.ndarray:
-        """Resets every sub-env (discarding unfinished episodes); (num_envs, *obs_shape) float32.
+        """Resets every sub-env (discarding unfinished episodes); (num_envs, *obs_shape) float32
+        (uint8 for images).
 
         `seed` re-seeds sub-env i with seed + i (a resumed run); by default only the first reset
         uses the env's seed.
         """
-        obs, _info = self.u_env.reset(seed=self._reset_seed if seed is None else seed)
+        # a new game even where EpisodicLife would only move on to the next life
+        options = {"new_game": True} if self.is_atari else None
+        obs, _info = self.u_env.reset(seed=self._reset_seed if seed is None else seed, options=options)
         self._reset_seed = None  # later resets continue each sub-env's RNG instead of replaying it
         self._ep_returns[:] = 0.0
         self._ep_lengths[:] = 0
         return self._process_obs(obs, update=True)
 
     def _process_obs(self, obs: np.ndarray, update: bool) -> np.ndarray:
-        """float32 (a copy we own), normalised if asked; final observations do not update the
-        statistics because the rows they replace were already counted as next states."""
+        """float32 or uint8 images (a copy we own), normalised if asked; final observations do not
+        update the statistics because the rows they replace were already counted as next states."""
+        if self.is_image and self.obs_norm is None:
+            return obs.copy()
         state = obs.astype(np.float32)
         if self.obs_norm is None:
             return state
@@ -170,8 +212,9 @@ class Env:
         if done.any():
             idx = np.flatnonzero(done)
             final_obs[idx] = self._process_obs(np.stack(info["final_obs"][idx]), update=False)
-            self._record_episodes(idx)
-            num_done = idx.size
+            ended, returns = self._ended_games(idx, info)
+            self._record_episodes(ended, returns)
+            num_done = ended.size
         info["final_obs"] = final_obs
         self.clock.tick_step(num_done)
         return next_state, self._scale_reward(reward), terminated, truncated, info
@@ -191,9 +234,22 @@ class Env:
             return np.sign(reward).astype(np.float32)
         return (reward * self.reward_scale).astype(np.float32)
 
-    def _record_episodes(self, idx: np.ndarray) -> None:
-        """Stores the raw returns and lengths of the envs idx that just finished an episode."""
-        returns = self._ep_returns[idx]
+    def _ended_games(self, idx: np.ndarray, info: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Of the envs idx that just finished an episode, those whose game ended, and raw returns.
+
+        Atari: a lost life ends an episode in training but not the game; the game's return is
+        summed below every wrapper, so it includes rewards the agent never saw (no-ops, FIRE).
+        """
+        if not self.is_atari:
+            return idx, self._ep_returns[idx]
+        final_info = info["final_info"]
+        if "game_return" not in final_info:
+            return idx[:0], self._ep_returns[:0]
+        ended = idx[final_info["_game_return"][idx]]
+        return ended, final_info["game_return"][ended].astype(np.float64)
+
+    def _record_episodes(self, idx: np.ndarray, returns: np.ndarray) -> None:
+        """Stores the raw returns and lengths of the envs idx that just finished a game."""
         self.last_returns[idx] = returns
         self.last_lengths[idx] = self._ep_lengths[idx]
         pos = (self.num_episodes + np.arange(idx.size)) % self._recent.size

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import multiprocessing as mp
 import os
 import shutil
+import threading
 import traceback
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -37,8 +40,9 @@ class Session:
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
-                 resume: bool = False, progress: bool = False):
+                 resume: bool = False, progress: bool = False, on_eval: Callable[[dict], None] | None = None):
         self.spec, self.run_dir, self.seed = spec, run_dir, seed
+        self.on_eval = on_eval  # e.g. a Ray Tune report; called with each eval row
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
         torch.set_num_threads(1)  # sessions run side by side; small nets gain nothing from threads
@@ -105,6 +109,8 @@ class Session:
             self.best_ma = row["total_reward_ma"]
             self.agent.save(f"{prepath}_ckpt-best")
         self._save_resume()
+        if self.on_eval is not None:
+            self.on_eval(row)
 
     def _save_dfs(self) -> None:
         for kind in ("train", "eval"):
@@ -172,7 +178,7 @@ def _next_multiple(frame: int, frequency: int) -> int:
 
 
 def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
-                resume: bool = False) -> dict | Exception:
+                resume: bool = False, on_eval: Callable[[dict], None] | None = None) -> dict | Exception:
     """Process entry point: rebuild the spec, run one session, return its metrics.
 
     A crash is logged with its traceback in the session's log and returned, not raised, so that
@@ -184,7 +190,8 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
     run_dir.write_spec(spec.name, spec_dict, prename, seed=seed, trial=trial, session=session)
     handler = logger.add_file_handler(str(run_dir.path("log", f"{prename}.log")))
     try:
-        return Session(spec, run_dir, trial, session, seed, resume=resume, progress=session == 0).run()
+        return Session(spec, run_dir, trial, session, seed, resume=resume, progress=session == 0,
+                       on_eval=on_eval).run()
     except Interrupted as err:
         log.warning(str(err))
         return err
@@ -202,11 +209,14 @@ class Trial:
     """`max_session` sessions of one spec over different seeds, in parallel processes.
 
     With `resume`, each session continues from its checkpoint in `run_dir`, with the seeds
-    the trial recorded there.
+    the trial recorded there. `on_eval(frame, total_reward_ma)` (optional, e.g. a Ray Tune
+    report) gets the sessions' mean total_reward_ma each time all sessions pass an eval checkpoint.
     """
 
-    def __init__(self, spec: Spec, run_dir: RunDir, trial: int = 0, resume: bool = False):
+    def __init__(self, spec: Spec, run_dir: RunDir, trial: int = 0, resume: bool = False,
+                 on_eval: Callable[[int, float], None] | None = None):
         self.spec, self.run_dir, self.trial, self.resume = spec, run_dir, trial, resume
+        self.on_eval = on_eval
         self.prename = RunDir.prename(spec.name, trial)
         self.seed = spec.meta.random_seed if spec.meta.random_seed is not None else _fresh_seed()
 
@@ -245,13 +255,19 @@ class Trial:
     def _run_sessions(self, spec_dict: dict, seeds: list[int]) -> dict[int, dict | Exception]:
         args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed, self.resume)
                 for s, seed in enumerate(seeds)]
+        evals = _EvalMean(len(args), self.on_eval) if self.on_eval else None
         if len(args) == 1:
-            return {0: run_session(*args[0])}
+            return {0: run_session(*args[0], on_eval=evals and functools.partial(evals.update, 0))}
         # one process per session, so a session killed outright cannot break the others
         ctx = mp.get_context("spawn")
         pipes = [ctx.Pipe(duplex=False) for _ in args]
-        procs = [ctx.Process(target=_session_worker, args=(send, *a), daemon=True)
-                 for (_, send), a in zip(pipes, args)]
+        queue = ctx.Queue() if evals else None
+        procs = [ctx.Process(target=_session_worker, args=(send, *a), daemon=True,
+                             kwargs={"on_eval": queue and functools.partial(_put_eval, queue, s)})
+                 for s, ((_, send), a) in enumerate(zip(pipes, args))]
+        drain = threading.Thread(target=_drain_evals, args=(queue, evals), daemon=True) if queue else None
+        if drain:
+            drain.start()
         for proc, (_, send) in zip(procs, pipes):
             proc.start()
             send.close()  # the child holds the only writer now, so its death ends recv()
@@ -260,6 +276,9 @@ class Trial:
             results = {s: _receive(recv, proc) for s, ((recv, _), proc) in enumerate(zip(pipes, procs))}
         for proc in procs:
             proc.join()
+        if drain:
+            queue.put(None)
+            drain.join()
         return results
 
     def _analyse(self, session_metrics: dict[int, dict]) -> dict:
@@ -276,9 +295,39 @@ class Trial:
         return metrics
 
 
-def _session_worker(send, *args) -> None:
-    send.send(run_session(*args))
+def _session_worker(send, *args, on_eval=None) -> None:
+    send.send(run_session(*args, on_eval=on_eval))
     send.close()
+
+
+class _EvalMean:
+    """Sessions' latest eval rows → `callback(frame, mean total_reward_ma)` whenever the
+    slowest session passes a new checkpoint, so every reported value covers all sessions."""
+
+    def __init__(self, num_sessions: int, callback: Callable[[int, float], None]):
+        self.num_sessions, self.callback = num_sessions, callback
+        self.latest: dict[int, tuple[int, float]] = {}
+        self.reported_frame = -1
+
+    def update(self, session: int, row: dict) -> None:
+        self.latest[session] = (int(row["frame"]), float(row["total_reward_ma"]))
+        if len(self.latest) < self.num_sessions:
+            return
+        frame = min(f for f, _ in self.latest.values())
+        if frame > self.reported_frame:
+            self.reported_frame = frame
+            mas = [ma for _, ma in self.latest.values() if np.isfinite(ma)]
+            self.callback(frame, float(np.mean(mas)) if mas else float("nan"))
+
+
+def _put_eval(queue, session: int, row: dict) -> None:
+    queue.put((session, {"frame": row["frame"], "total_reward_ma": row["total_reward_ma"]}))
+
+
+def _drain_evals(queue, evals: _EvalMean) -> None:
+    """Parent side of the sessions' eval queue; None ends it."""
+    while (item := queue.get()) is not None:
+        evals.update(*item)
 
 
 def _receive(recv, proc) -> dict | Exception:

@@ -61,7 +61,8 @@ def evaluate(spec: Spec, spec_path: Path, episodes: int) -> dict:
 def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, render: bool) -> tuple[Agent, Env]:
     spec = spec.model_copy(deep=True)
     spec.env.num_envs = num_envs
-    env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None)
+    env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None,
+                   training=False)
     agent = Agent(spec, env)
     prepath = str(run_dir.path("model", f"{prename}_ckpt-best"))
     try:

@@ -33,7 +33,7 @@ class RigorousEval:
     def __init__(self, spec, seed: int, train_env: Env):
         self.episodes = spec.meta.rigorous_eval
         self.train_env = train_env
-        self.env = make_env(spec.env, seed + EVAL_SEED_OFFSET)
+        self.env = make_env(spec.env, seed + EVAL_SEED_OFFSET, training=False)
         if self.env.obs_norm is not None:
             self.env.obs_norm.frozen = True
 

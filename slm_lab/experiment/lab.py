@@ -14,15 +14,22 @@ from slm_lab.spec import Spec, load_spec, spec_to_dict
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
 DATA_DIR = Path("data")
-LATER_MODES = {"search": "search (Ray Tune experiments)"}
 ALL_MODES = "dev, train, search, train@{run_dir|latest}, enjoy@{session_spec_file}, eval@{session_spec_file}"
 
 
 def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None,
-            episodes: int = 5, record: bool = False) -> dict | list[float]:
-    """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns)."""
+            episodes: int = 5, record: bool = False, ray_address: str | None = None):
+    """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns; search:
+    the experiment dataframe). `ray_address`: search on that Ray cluster instead of in-process."""
     _check_mode(mode)
     spec = load_spec(spec_file, spec_name, sets)
+    if mode == "search":
+        if not spec.search:  # before the run folder exists: bad input writes nothing
+            raise LabError(f"search mode: spec '{spec.name}' has no search section")
+        from slm_lab.experiment.search import check_search
+
+        check_search(spec)
+        return _search(spec, _create_run_dir(spec.name), sets, ray_address)
     if mode.startswith(("enjoy@", "eval@")):
         from slm_lab.experiment import enjoy
 
@@ -48,11 +55,23 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
     return metrics
 
 
+def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | None):
+    from slm_lab.experiment.search import Experiment
+
+    logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
+    log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
+             f"searched key(s), max_trial {spec.meta.max_trial}) → {run_dir.root}")
+    df = Experiment(spec, run_dir, ray_address).run()
+    cols = ["trial", *df.columns[1:df.columns.get_loc("status")], "status", "strength", "total_reward_ma"]
+    print(f"\n{spec.name} search done, strongest first:\n{df[cols].to_string(index=False)}\n"
+          f"  experiment dataframe: {run_dir.path('info', spec.name + '_experiment_df.csv')}\n"
+          f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")
+    return df
+
+
 def _check_mode(mode: str) -> None:
-    if mode in LATER_MODES:
-        raise LabError(f"mode '{mode}': {LATER_MODES[mode]} is not available yet; "
-                       "available modes: dev, train, train@, enjoy@, eval@")
-    if mode not in ("dev", "train") and not mode.startswith(("train@", "enjoy@", "eval@")):
+    if mode not in ("dev", "train", "search") and not mode.startswith(("train@", "enjoy@", "eval@")):
         raise LabError(f"unknown mode '{mode}'; expected one of {ALL_MODES}")
 
 

@@ -22,7 +22,7 @@ MAX_EPISODE_STEPS = 108_000  # the usual cap of an Atari game (30 min at 60 Hz)
 
 def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> dict:
     """Mean and std of the undiscounted return of a uniform random policy over `episodes`."""
-    env = make_single_env(EnvSpec(name=env_id, max_frame=1))
+    env = make_single_env(EnvSpec(name=env_id, max_frame=1), training=False)
     env.action_space.seed(seed)
     returns = np.zeros(episodes)
     for epi in range(episodes):

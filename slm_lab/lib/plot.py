@@ -126,3 +126,30 @@ def plot_multi_trial(named_series: Mapping[str, pd.DataFrame], path: str | os.Pa
     if named_series:
         ax.legend(loc="best", fontsize="small")
     _save(fig, path)
+
+
+def plot_experiment(df: pd.DataFrame, variables: Sequence[str], metrics: Sequence[str],
+                    path: str | os.PathLike, title: str) -> None:
+    """One scatter per (metric, searched variable): each trial's metric against its value.
+
+    Non-numeric values (e.g. hid_layers lists) are drawn as categories, by their text.
+    """
+    variables = list(variables) or ["trial"]
+    fig = Figure(figsize=(2.8 * len(variables) + 1, 1.2 + 1.9 * len(metrics)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(metrics), len(variables), squeeze=False, sharex="col")
+    fig.suptitle(title)
+    for j, var in enumerate(variables):
+        numeric = pd.to_numeric(df[var], errors="coerce")
+        x = numeric if numeric.notna().all() else df[var].astype(str)
+        for i, metric in enumerate(metrics):
+            ax, measured = axes[i, j], df[metric].notna()
+            if measured.any():  # matplotlib cannot place all-nan values on a categorical axis
+                ax.scatter(x[measured], df[metric][measured], s=14, alpha=0.8)
+            ax.grid(True, alpha=0.3)
+            ax.spines[["top", "right"]].set_visible(False)
+            if j == 0:
+                ax.set_ylabel(metric, fontsize="small")
+        axes[-1, j].set_xlabel(var.rpartition(".")[2], fontsize="small")
+        axes[-1, j].tick_params(axis="x", labelrotation=30, labelsize="x-small")
+    _save(fig, path)

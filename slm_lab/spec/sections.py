@@ -20,7 +20,7 @@ class EnvSpec(SpecModel):
     reward_scale: float | Literal["sign"] | None = None
     frame_op: Literal["concat", "stack"] | None = None
     frame_op_len: int | None = Field(None, ge=1)
-    life_loss_info: bool = False
+    life_loss_info: bool | None = None  # None: on for Atari in training (the book), as v5 specs set
     repeat_action_probability: float | None = Field(None, ge=0.0, le=1.0)
     seed: int | None = None
 

@@ -98,6 +98,15 @@ class Spec(SpecModel):
     search: dict[str, Any] = {}
     spec_file: str | None = None
 
+    @model_validator(mode="after")
+    def _stack_seq_len(self) -> Spec:
+        """A RecurrentNet reads its last seq_len observations, which the env stacks: as in the
+        original lab, net.seq_len sets env frame_op "stack" and frame_op_len (book ch. 14 specs)."""
+        seq_len = getattr(self.agent.net, "seq_len", None)
+        if seq_len is not None and (self.env.frame_op, self.env.frame_op_len) != ("stack", seq_len):
+            self.env.frame_op, self.env.frame_op_len = "stack", seq_len
+        return self
+
 
 # ---- pydantic errors → key path and a plain message ----
 

@@ -225,18 +225,31 @@ def test_done_at_max_frame():
     assert env.done
 
 
-def test_bad_ids_and_planned_keys_are_clear_errors():
+def test_bad_ids_and_preprocessing_keys_are_clear_errors():
     with pytest.raises(LabError, match="did you mean 'CartPole-v1'"):
         _env("CartPole-v9")
-    with pytest.raises(LabError, match="'frame_op' is not implemented yet"):
-        _env("CartPole-v1", frame_op="stack", frame_op_len=4)
+    with pytest.raises(LabError, match="'stack' needs frame_op_len"):
+        _env("CartPole-v1", frame_op="stack")
+    with pytest.raises(LabError, match="life_loss_info needs an Atari"):
+        _env("CartPole-v1", life_loss_info=True)
 
 
-def test_atari_id_constructs():
+def test_vector_frame_stack_shapes():
+    stacked = _env("CartPole-v1", frame_op="stack", frame_op_len=4)
+    assert stacked.state_dim == (4, 4) and stacked.reset().shape == (1, 4, 4)
+    concat = _env("CartPole-v1", frame_op="concat", frame_op_len=3)
+    assert concat.reset().shape == (1, 12) and concat.reset().dtype == np.float32
+
+
+def test_atari_ids_construct_preprocessed_uint8():
     pytest.importorskip("ale_py")
-    env = _env("ALE/Pong-v5", repeat_action_probability=0.0)
-    assert env.reset().shape == (1, 210, 160, 3) and env.action_dim == 6
-    env.close()
+    for name in ("ALE/Pong-v5", "PongNoFrameskip-v4"):
+        env = _env(name, num_envs=2)
+        state = env.reset()
+        assert state.shape == (2, 4, 84, 84) and state.dtype == np.uint8 and env.action_dim == 6
+        next_state, _, _, _, info = env.step(np.zeros(2, dtype=np.int64))
+        assert next_state.dtype == np.uint8 and info["final_obs"].dtype == np.uint8
+        env.close()
 
 
 def test_frozen_obs_norm_keeps_statistics():

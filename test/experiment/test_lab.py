@@ -1,3 +1,5 @@
+import json
+
 import pytest
 
 from slm_lab.experiment import lab
@@ -13,11 +15,21 @@ def test_dev_spec_is_one_small_session():
     assert spec.meta.max_session == 4  # the loaded spec is left as it was
 
 
-@pytest.mark.parametrize("mode, message", [("search", "not available yet"), ("eval", "unknown mode .eval."),
+@pytest.mark.parametrize("mode, message", [("eval", "unknown mode .eval."),
                                            ("trian", "unknown mode 'trian'")])
 def test_modes(mode, message):
     with pytest.raises(LabError, match=message):
         lab.run_lab("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", mode)
+
+
+def test_search_needs_a_search_section(tmp_path, monkeypatch):
+    monkeypatch.setattr(lab, "DATA_DIR", tmp_path / "data")
+    spec = {"agent": {"name": "Reinforce", "algorithm": {"name": "Reinforce"}, "memory": {"name": "OnPolicyReplay"},
+                      "net": {"type": "MLPNet", "hid_layers": [4]}}, "env": {"name": "CartPole-v1", "max_frame": 100}, "meta": {}}
+    (tmp_path / "s.json").write_text(json.dumps({"s": spec}))
+    with pytest.raises(LabError, match="no search section"):
+        lab.run_lab(str(tmp_path / "s.json"), "s", "search")
+    assert not (tmp_path / "data").exists()  # bad input writes nothing
 
 
 def test_latest_run_dir_matches_the_spec_name_exactly(tmp_path, monkeypatch):

@@ -93,3 +93,56 @@ def test_periodic_decay(step, expected):
         assert expected == pytest.approx(0.2038028, abs=1e-6)
     if step == 30:
         assert expected == pytest.approx(0.4308503, abs=1e-6)
+
+
+# --- actor-critic targets: one env, gamma 0.5 ---
+# steps 0..4, rewards 1 each; step 1 terminates (no bootstrap), step 3 is truncated (bootstraps
+# from V(final obs) = 10), step 4 is the batch's last step (bootstraps from V(s'_4) = 4).
+AC_REWARDS = torch.ones(5)
+AC_TERM = torch.tensor([0, 1, 0, 0, 0], dtype=torch.bool)
+AC_TRUNC = torch.tensor([0, 0, 0, 1, 0], dtype=torch.bool)
+AC_V = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0])        # V(s_t)
+AC_NEXT_V = torch.tensor([2.0, 99.0, 4.0, 10.0, 4.0])  # V(s'_t); 99 is the terminal obs, unused
+
+
+def test_calc_nstep_returns_boundaries_and_truncation():
+    # R4 = 1 + 0.5 * 4        = 3     (batch end: bootstrap V(s'_4))
+    # R3 = 1 + 0.5 * 10       = 6     (truncated: bootstrap V(final obs), not R4)
+    # R2 = 1 + 0.5 * R3       = 4
+    # R1 = 1                          (terminated: no bootstrap, 99 unused)
+    # R0 = 1 + 0.5 * R1       = 1.5
+    rets = math_util.calc_nstep_returns(AC_REWARDS, AC_TERM, AC_TRUNC, AC_NEXT_V, 0.5)
+    assert torch.allclose(rets, torch.tensor([1.5, 1.0, 4.0, 6.0, 3.0]))
+
+
+def test_calc_gaes_boundaries_and_truncation():
+    # gamma 0.5, lam 0.5; δ_t = r + γ (1 − term) V(s'_t) − V(s_t):
+    # δ0 = 1 + 1 − 1 = 1;  δ1 = 1 − 2 = −1;  δ2 = 1 + 2 − 3 = 0;  δ3 = 1 + 5 − 4 = 2;  δ4 = 1 + 2 − 5 = −2
+    # A4 = −2;  A3 = 2 (truncated: the sum stops);  A2 = 0 + 0.25 * 2 = 0.5
+    # A1 = −1 (terminated);  A0 = 1 + 0.25 * (−1) = 0.75
+    gaes = math_util.calc_gaes(AC_REWARDS, AC_TERM, AC_TRUNC, AC_V, AC_NEXT_V, 0.5, 0.5)
+    assert torch.allclose(gaes, torch.tensor([0.75, -1.0, 0.5, 2.0, -2.0]))
+
+
+def test_gae_lambda_one_is_nstep_advantage():
+    gaes = math_util.calc_gaes(AC_REWARDS, AC_TERM, AC_TRUNC, AC_V, AC_NEXT_V, 0.5, 1.0)
+    rets = math_util.calc_nstep_returns(AC_REWARDS, AC_TERM, AC_TRUNC, AC_NEXT_V, 0.5)
+    assert torch.allclose(gaes, rets - AC_V)
+
+
+def test_calc_gaes_batched_over_envs():
+    # env 1 sees the same data as the single-env case; env 0 has zeros: all δ = 0
+    two = lambda x: torch.stack([torch.zeros_like(x), x], dim=1)  # noqa: E731
+    gaes = math_util.calc_gaes(two(AC_REWARDS), two(AC_TERM), two(AC_TRUNC), two(AC_V), two(AC_NEXT_V),
+                               0.5, 0.5)
+    assert torch.allclose(gaes[:, 1], torch.tensor([0.75, -1.0, 0.5, 2.0, -2.0]))
+    assert torch.equal(gaes[:, 0], torch.zeros(5))
+
+
+def test_standardize_and_symlog():
+    x = torch.tensor([1.0, 2.0, 3.0])  # mean 2, sample std 1
+    assert torch.allclose(math_util.standardize(x), torch.tensor([-1.0, 0.0, 1.0]), atol=1e-6)
+    assert torch.allclose(math_util.symlog(torch.tensor([math.e - 1, 0.0, 1 - math.e])),
+                          torch.tensor([1.0, 0.0, -1.0]))
+    y = torch.tensor([-100.0, -0.5, 0.0, 3.0])
+    assert torch.allclose(math_util.symexp(math_util.symlog(y)), y, atol=1e-4)

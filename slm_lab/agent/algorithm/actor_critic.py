@@ -149,10 +149,14 @@ class ActorCritic(Reinforce):
             raw_v, v_targets = self.v_norm.normalize(raw_v), self.v_norm.normalize(v_targets)
         return a.val_loss_coef * self.loss_fn(raw_v, v_targets)
 
+    def sample(self) -> dict[str, torch.Tensor]:
+        """The on-policy batch, (T, num_envs, ...) tensors."""
+        return self.memory.sample()
+
     def train(self) -> torch.Tensor:
         if not self.memory.ready:
             return NAN
-        batch = self.memory.sample()
+        batch = self.sample()
         valid = batch.get("valid")  # an episodic memory's steps of finished episodes
         pdparam, raw_v = self.forward(batch["states"])
         advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v.detach()))

@@ -26,7 +26,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.sarsa import SARSA
-from slm_lab.agent.net import net_util
+from slm_lab.agent.net import NETS, net_util
 
 
 class VanillaDQN(SARSA):
@@ -89,8 +89,6 @@ class DQN(VanillaDQN):
 
     def init_nets(self, net_spec, in_dim, out_dim: int) -> None:
         super().init_nets(net_spec, in_dim, out_dim)
-        from slm_lab.agent.net import NETS
-
         # not in self.nets: it has no optimiser, and it is rebuilt from net by update()
         self.target_net = NETS[net_spec.type](net_spec, in_dim, out_dim)
         net_util.copy(self.net, self.target_net)

@@ -58,7 +58,7 @@ class PPO(ActorCritic):
     @torch.no_grad()
     def rollout_batch(self) -> dict[str, torch.Tensor]:
         """The rollout flattened to (T · num_envs, ...) with advantages, targets and π_old's log-probs."""
-        batch = self.memory.sample()
+        batch = self.sample()
         pdparam, raw_v = self.forward(batch["states"])
         advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v))
         pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)

@@ -62,7 +62,9 @@ class SoftActorCritic(Algorithm):
         target_entropy: float | Literal["auto"] = "auto"
         log_alpha_max: float | None = None
 
-    discrete_entropy_ratio = 0.6  # TEMP
+    # 'auto' H̄ = ratio · log|A|. Christodoulou 2019 uses 0.98; with the paper's sign of J_α that
+    # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
+    discrete_entropy_ratio = 0.6
 
     def __init__(self, spec, memory, env):
         super().__init__(spec, memory, env)

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from slm_lab.agent.memory.base import Memory, MemorySpec
+from slm_lab.agent.memory.sil import SILReplayKeys
 
 KEYS = ("states", "actions", "rewards", "next_states", "terminateds", "truncateds")
 
@@ -21,7 +22,7 @@ class OnPolicyBatchReplay(Memory):
     computed from such a batch treat its last step as the horizon (as the original lab did).
     """
 
-    class Spec(MemorySpec):
+    class Spec(MemorySpec, SILReplayKeys):
         pass
 
     def __init__(self, memory_spec: MemorySpec, algorithm_spec, env):
@@ -65,7 +66,7 @@ class OnPolicyReplay(OnPolicyBatchReplay):
     of finished episodes, the only ones whose Monte Carlo returns are known.
     """
 
-    class Spec(MemorySpec):
+    class Spec(MemorySpec, SILReplayKeys):
         pass
 
     def _capacity(self, algorithm_spec) -> int:

@@ -79,9 +79,12 @@ class ConvNet(Net):
         return [conv, *norm, net_util.get_activation(self.net_spec.hid_layers_activation)]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
+        # any leading dims, e.g. an on-policy rollout's (time, num_envs, C, H, W) in one forward
+        lead = x.shape[:-3]
+        x = x.reshape(-1, *x.shape[-3:])
         x = x.float() / 255.0 if self.net_spec.normalize else x.float()
         z = self.fc(self.conv(x).flatten(1))
-        outs = [head(z) for head in self.heads]
+        outs = [head(z).reshape(*lead, -1) for head in self.heads]
         return outs if self.multi_head else outs[0]
 
 

@@ -37,6 +37,35 @@ def _classes(module: Any, base: type) -> dict[str, type]:
 # Hogwild's shared-state optimisers (A3C) run as their torch base class until Hogwild lands
 OPTIMS = {**_classes(torch.optim, torch.optim.Optimizer),
           "GlobalAdam": torch.optim.Adam, "GlobalRMSprop": torch.optim.RMSprop}
+
+
+class Lookahead(torch.optim.Optimizer):
+    """Lookahead (Zhang et al. 2019) around an inner optimiser named by `optimizer`.
+
+    Every k inner steps the slow weights move α of the way to the fast ones and the fast
+    weights restart from them: φ ← φ + α (θ − φ), θ ← φ. Other kwargs go to the inner optimiser.
+    """
+
+    def __init__(self, params, optimizer: str = "RAdam", k: int = 5, alpha: float = 0.5, **kwargs):
+        self.inner = OPTIMS[_resolve("optimizer", optimizer, OPTIMS)](params, **kwargs)
+        super().__init__(self.inner.param_groups, self.inner.defaults)
+        self.param_groups, self.state = self.inner.param_groups, self.inner.state
+        self.k, self.alpha, self.steps = k, alpha, 0
+        self.slow = [p.detach().clone() for g in self.param_groups for p in g["params"]]
+
+    @torch.no_grad()
+    def step(self, closure=None):
+        loss = self.inner.step(closure)
+        self.steps += 1
+        if self.steps % self.k == 0:
+            fast = [p for g in self.param_groups for p in g["params"]]
+            for slow, p in zip(self.slow, fast):
+                slow.lerp_(p, self.alpha)
+                p.copy_(slow)
+        return loss
+
+
+OPTIMS["Lookahead"] = Lookahead
 LOSSES = {n: c for n, c in _classes(nn, nn.Module).items() if n.endswith("Loss")}
 # schedulers whose arguments a spec file cannot give (callables, schedulers, metrics to step())
 _NO_SPEC_SCHEDULERS = {"LambdaLR", "MultiplicativeLR", "SequentialLR", "ChainedScheduler",

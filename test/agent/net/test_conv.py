@@ -16,6 +16,7 @@ def test_book_atari_conv_output_shape():
     # 84 → (84 − 8)/4 + 1 = 20 → (20 − 4)/2 + 1 = 9 → (9 − 3)/1 + 1 = 7: 32 channels × 7 × 7
     assert net.fc[0].in_features == 32 * 7 * 7
     assert net(torch.zeros(5, 4, 84, 84, dtype=torch.uint8)).shape == (5, 6)
+    assert net(torch.zeros(3, 2, 4, 84, 84, dtype=torch.uint8)).shape == (3, 2, 6)  # (time, envs, ...)
 
 
 def test_multi_head_and_padding():

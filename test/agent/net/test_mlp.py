@@ -15,7 +15,7 @@ def make_spec(**kwargs) -> MLPNet.Spec:
 
 def test_registry():
     assert NETS["MLPNet"] is MLPNet
-    assert "ConvNet" in PLANNED_NETS and "MLPNet" not in PLANNED_NETS
+    assert "HydraMLPNet" in PLANNED_NETS and not {"MLPNet", "ConvNet", "RecurrentNet"} & PLANNED_NETS
 
 
 def test_single_head_shape():

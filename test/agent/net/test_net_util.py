@@ -154,3 +154,14 @@ def test_clip_grad_norm_without_clip_reports_norm():
     # d/dw = x = 3, d/db = 1: norm sqrt(10)
     assert net_util.clip_grad_norm(layer.parameters(), None) == pytest.approx(10 ** 0.5)
     assert layer.weight.grad.item() == 3.0
+
+
+def test_lookahead_moves_slow_weights_every_k_steps():
+    w = torch.nn.Parameter(torch.tensor([0.0]))
+    opt = net_util.get_optim(w, {"name": "Lookahead", "optimizer": "SGD", "lr": 1.0, "k": 2, "alpha": 0.5})
+    for _ in range(2):
+        opt.zero_grad()
+        (-w).sum().backward()  # grad −1: SGD adds 1 per step
+        opt.step()
+    # fast weights 0 → 1 → 2; at step k = 2: slow 0 + 0.5 (2 − 0) = 1, and the fast weights restart there
+    assert w.item() == 1.0

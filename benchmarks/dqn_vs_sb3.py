@@ -1,0 +1,118 @@
+"""SLM Lab's DQN against Stable-Baselines3's DQN on CartPole-v1, same hyperparameters.
+
+The hyperparameters are rl-zoo3's tuned set for DQN on CartPole-v1 (hyperparams/dqn.yml). Both
+run on one CPU thread, seeds interleaved so that a busy machine slows both alike; each trained
+agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an optional extra:
+
+    pip install -e '.[benchmark]'
+    python benchmarks/dqn_vs_sb3.py [--seeds 3] [--steps 50000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
+       "gamma": 0.99, "target_update_interval": 10, "train_freq": 256, "gradient_steps": 128,
+       "exploration_fraction": 0.16, "exploration_final_eps": 0.04, "net_arch": [256, 256]}
+EVAL_EPISODES = 10
+
+
+def lab_spec(steps: int) -> dict:
+    """ZOO in the lab's keys: SB3's max_grad_norm 10 and Huber loss are its DQN defaults."""
+    return {
+        "name": "dqn_zoo_cartpole",
+        "agent": {"name": "DQN",
+                  "algorithm": {"name": "DQN", "action_pdtype": "Argmax", "action_policy": "epsilon_greedy",
+                                "explore_var_spec": {"name": "linear_decay", "start_val": 1.0,
+                                                     "end_val": ZOO["exploration_final_eps"], "start_step": 0,
+                                                     "end_step": int(ZOO["exploration_fraction"] * steps)},
+                                "gamma": ZOO["gamma"], "training_frequency": ZOO["train_freq"],
+                                "training_iter": ZOO["gradient_steps"], "training_batch_iter": 1,
+                                "training_start_step": ZOO["learning_starts"]},
+                  "memory": {"name": "Replay", "batch_size": ZOO["batch_size"], "max_size": ZOO["buffer_size"]},
+                  "net": {"type": "MLPNet", "hid_layers": ZOO["net_arch"], "hid_layers_activation": "relu",
+                          "clip_grad_val": 10.0, "loss_spec": {"name": "SmoothL1Loss"},
+                          # the same Adam update, in torch's fused CPU kernel (about a third faster)
+                          "optim_spec": {"name": "Adam", "lr": ZOO["learning_rate"], "fused": True},
+                          "update_type": "replace", "update_frequency": ZOO["target_update_interval"]}},
+        "env": {"name": "CartPole-v1", "num_envs": 1, "max_frame": steps},
+        "meta": {"eval_frequency": steps, "log_frequency": steps, "max_session": 1},
+    }
+
+
+def evaluate(act, seed: int) -> float:
+    """Mean return of EVAL_EPISODES greedy episodes on a fresh env."""
+    env, returns = gym.make("CartPole-v1"), []
+    for i in range(EVAL_EPISODES):
+        obs, _ = env.reset(seed=10_000 + seed * 100 + i)
+        done, total = False, 0.0
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(act(obs))
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def run_lab(seed: int, steps: int) -> tuple[float, float]:
+    from slm_lab.experiment.control import Session
+    from slm_lab.experiment.run_data import RunDir
+    from slm_lab.spec import load_spec_dict
+
+    with tempfile.TemporaryDirectory() as tmp:
+        session = Session(load_spec_dict(lab_spec(steps)), RunDir.create("dqn_zoo", tmp), 0, 0, seed=seed)
+        start = time.perf_counter()
+        session.run()
+        wall = time.perf_counter() - start
+    net = session.agent.algorithm.net
+
+    @torch.no_grad()
+    def act(obs):
+        return int(net(torch.as_tensor(obs, dtype=torch.float32)).argmax())
+
+    return wall, evaluate(act, seed)
+
+
+def run_sb3(seed: int, steps: int) -> tuple[float, float]:
+    from stable_baselines3 import DQN
+
+    kwargs = {k: v for k, v in ZOO.items() if k != "net_arch"}
+    model = DQN("MlpPolicy", gym.make("CartPole-v1"), policy_kwargs={"net_arch": ZOO["net_arch"]},
+                seed=seed, device="cpu", verbose=0, **kwargs)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - start
+    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=50_000, help="env steps (rl-zoo3: 5e4)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
+    for seed in range(args.seeds):
+        for name, fn in (("slm_lab", run_lab), ("sb3", run_sb3)):
+            wall, ret = fn(seed, args.steps)
+            results[name].append((wall, ret))
+            print(f"{name:8s} seed {seed}: wall {wall:7.1f} s | {args.steps / wall:7.0f} steps/s | "
+                  f"eval return {ret:6.1f}", flush=True)
+    print(f"\n{'impl':8s} {'wall s':>8s} {'steps/s':>8s} {'eval return (mean ± std)':>26s}")
+    for name, rows in results.items():
+        walls, rets = np.array(rows).T
+        print(f"{name:8s} {walls.mean():8.1f} {args.steps / walls.mean():8.0f} "
+              f"{rets.mean():17.1f} ± {rets.std():5.1f}")
+    ratio = np.mean([w for w, _ in results["sb3"]]) / np.mean([w for w, _ in results["slm_lab"]])
+    print(f"wall-time ratio sb3 / slm_lab: {ratio:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""SLM Lab's PPO and A2C against Stable-Baselines3's on CartPole-v1, same hyperparameters.
+
+The hyperparameters are rl-zoo3's tuned sets for CartPole-v1 (hyperparams/ppo.yml, a2c.yml); the
+lab's side is the library's own specs, which hold those sets:
+- PPO (benchmark/ppo/ppo_cartpole.json): 8 envs, n_steps 32, batch 256, 20 epochs, gae_lambda 0.8,
+  gamma 0.98, lr 1e-3 and clip 0.2 both decayed linearly to 0, 1e5 steps.
+- A2C (benchmark/a2c/a2c_gae_cartpole.json `a2c_nstep_cartpole`): 8 envs, ent_coef 0 and SB3's A2C
+  defaults: 5-step returns (gae_lambda 1), RMSprop lr 7e-4 (alpha 0.99, eps 1e-5), vf_coef 0.5,
+  max_grad_norm 0.5, no advantage normalisation, 5e5 steps.
+Both run on one CPU thread, seeds interleaved so that a busy machine slows both alike. Each trained
+agent is then evaluated DETERMINISTICALLY (argmax action) for 10 episodes on fresh, seeded envs.
+Stable-Baselines3 is an optional extra:
+
+    pip install -e '.[benchmark]'
+    python benchmarks/ppo_a2c_vs_sb3.py [--seeds 3] [--steps N] [--algos ppo a2c]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+ENV = "CartPole-v1"
+EVAL_EPISODES = 10
+# (spec file, spec name, rl-zoo3's n_timesteps)
+LAB_SPECS = {"ppo": ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", 100_000),
+             "a2c": ("benchmark/a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", 500_000)}
+
+
+def evaluate(act, seed: int) -> float:
+    """Mean return of EVAL_EPISODES deterministic episodes on a fresh env."""
+    env, returns = gym.make(ENV), []
+    for i in range(EVAL_EPISODES):
+        obs, _ = env.reset(seed=10_000 + seed * 100 + i)
+        done, total = False, 0.0
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(act(obs))
+            total += reward
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def lab_spec(algo: str, steps: int):
+    """The library spec with the run shortened to `steps` and its linear decays ending there."""
+    from slm_lab.spec import load_spec, load_spec_dict
+
+    spec_file, spec_name, _ = LAB_SPECS[algo]
+    d = load_spec(spec_file, spec_name).model_dump()
+    d["env"]["max_frame"] = steps
+    d["meta"].update(max_session=1, eval_frequency=steps, log_frequency=steps)
+    a, net = d["agent"]["algorithm"], d["agent"]["net"]
+    if a.get("clip_eps_spec") and a["clip_eps_spec"]["name"] == "linear_decay":
+        a["clip_eps_spec"]["end_step"] = steps
+    if net.get("lr_scheduler_spec"):
+        net["lr_scheduler_spec"]["frame"] = steps
+    return load_spec_dict(d)
+
+
+def run_lab(algo: str, seed: int, steps: int) -> tuple[float, float]:
+    from slm_lab.experiment.control import Session
+    from slm_lab.experiment.run_data import RunDir
+
+    spec = lab_spec(algo, steps)
+    with tempfile.TemporaryDirectory() as tmp:
+        session = Session(spec, RunDir.create(spec.name, tmp), 0, 0, seed=seed)
+        start = time.perf_counter()
+        session.run()
+        wall = time.perf_counter() - start
+    net = session.agent.algorithm.net  # the actor: logits of the Categorical policy
+
+    @torch.no_grad()
+    def act(obs):
+        return int(net(torch.as_tensor(obs, dtype=torch.float32)).argmax())
+
+    return wall, evaluate(act, seed)
+
+
+def run_sb3(algo: str, seed: int, steps: int) -> tuple[float, float]:
+    from stable_baselines3 import A2C, PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    env = make_vec_env(ENV, n_envs=8, seed=seed)
+    if algo == "ppo":
+        model = PPO("MlpPolicy", env, n_steps=32, batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20,
+                    ent_coef=0.0, learning_rate=lambda p: 1e-3 * p, clip_range=lambda p: 0.2 * p,
+                    seed=seed, device="cpu", verbose=0)
+    else:
+        model = A2C("MlpPolicy", env, ent_coef=0.0, seed=seed, device="cpu", verbose=0)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - start
+    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=None,
+                        help="env steps for every algo (default: rl-zoo3's, PPO 1e5, A2C 5e5)")
+    parser.add_argument("--algos", nargs="+", choices=list(LAB_SPECS), default=list(LAB_SPECS))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    impls = (("slm_lab", run_lab), ("sb3", run_sb3))
+    results: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for seed in range(args.seeds):
+        for algo in args.algos:
+            steps = args.steps or LAB_SPECS[algo][2]
+            for name, fn in impls:
+                wall, ret = fn(algo, seed, steps)
+                results.setdefault((algo, name), []).append((wall, ret))
+                print(f"{algo} {name:8s} seed {seed}: wall {wall:7.1f} s | {steps / wall:7.0f} steps/s | "
+                      f"eval return {ret:6.1f}", flush=True)
+    print(f"\n{'algo':4s} {'impl':8s} {'steps':>7s} {'wall s':>8s} {'steps/s':>8s} {'eval return (mean ± std)':>26s}")
+    for algo in args.algos:
+        steps = args.steps or LAB_SPECS[algo][2]
+        for name, _ in impls:
+            walls, rets = np.array(results[(algo, name)]).T
+            print(f"{algo:4s} {name:8s} {steps:7d} {walls.mean():8.1f} {steps / walls.mean():8.0f} "
+                  f"{rets.mean():17.1f} ± {rets.std():5.1f}")
+        ratio = np.mean([w for w, _ in results[(algo, "sb3")]]) / np.mean([w for w, _ in results[(algo, "slm_lab")]])
+        print(f"{algo} wall-time ratio sb3 / slm_lab: {ratio:.2f}x")
+
+
+if __name__ == "__main__":
+    main()

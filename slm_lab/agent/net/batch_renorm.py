@@ -1,0 +1,60 @@
+"""Batch Renormalization (Ioffe 2017), as CrossQ's critics use it (Bhatt et al. 2024).
+
+Training normalises by the batch statistics, corrected towards the running ones:
+
+    x̂ = (x − μ_B) / σ_B · r + d,   r = clip(σ_B / σ, 1/r_max, r_max),   d = clip((μ_B − μ) / σ, ±d_max)
+
+with r and d treated as constants (no gradient). For the first `warmup_steps` training
+forwards r = 1 and d = 0 (plain batch norm) while the running statistics settle. Evaluation
+uses the running statistics, so a single state can be evaluated.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
+    cls_to_become = None
+
+    def __init__(self, momentum: float = 0.01, eps: float = 1e-3, warmup_steps: int = 100000,
+                 r_max: float = 3.0, d_max: float = 5.0):
+        super().__init__()
+        self.momentum, self.eps, self.warmup_steps, self.r_max, self.d_max = momentum, eps, warmup_steps, r_max, d_max
+        self.weight = nn.UninitializedParameter()
+        self.bias = nn.UninitializedParameter()
+        self.register_buffer("running_mean", nn.UninitializedBuffer())
+        self.register_buffer("running_var", nn.UninitializedBuffer())
+        self.register_buffer("steps", torch.zeros((), dtype=torch.long))
+
+    def initialize_parameters(self, x: torch.Tensor) -> None:
+        n = x.shape[-1]
+        with torch.no_grad():
+            self.weight.materialize((n,))
+            self.bias.materialize((n,))
+            self.running_mean.materialize((n,))
+            self.running_var.materialize((n,))
+            self.weight.fill_(1.0)
+            self.bias.zero_()
+            self.running_mean.zero_()
+            self.running_var.fill_(1.0)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training:
+            x_hat = (x - self.running_mean) / (self.running_var + self.eps).sqrt()
+            return self.weight * x_hat + self.bias
+        mean, var = x.mean(0), x.var(0, unbiased=False)
+        std = (var + self.eps).sqrt()
+        running_std = (self.running_var + self.eps).sqrt()
+        with torch.no_grad():
+            if self.steps >= self.warmup_steps:
+                r = (std / running_std).clamp(1.0 / self.r_max, self.r_max)
+                d = ((mean - self.running_mean) / running_std).clamp(-self.d_max, self.d_max)
+            else:
+                r, d = torch.ones_like(std), torch.zeros_like(mean)
+            self.running_mean.lerp_(mean, self.momentum)
+            self.running_var.lerp_(var, self.momentum)
+            self.steps += 1
+        x_hat = (x - mean) / std * r + d
+        return self.weight * x_hat + self.bias

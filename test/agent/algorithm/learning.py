@@ -1,0 +1,39 @@
+"""A small training loop for learning tests: the Session's loop without checkpoints or files."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from slm_lab.agent.agent import Agent
+from slm_lab.env import make_env
+from slm_lab.lib import util
+from slm_lab.spec import load_spec_dict
+
+
+def make_agent(spec_dict: dict, seed: int = 0) -> Agent:
+    util.set_random_seed(seed)
+    torch.set_num_threads(1)
+    spec = load_spec_dict(spec_dict)
+    return Agent(spec, make_env(spec.env, seed))
+
+
+def learn(spec_dict: dict, seed: int = 0) -> float:
+    """Train to max_frame; return the mean return of the last 10 finished episodes."""
+    agent = make_agent(spec_dict, seed)
+    env = agent.algorithm.env
+    state = env.reset()
+    while not env.done:
+        action = agent.act(state)
+        next_state, reward, terminated, truncated, info = env.step(action)
+        agent.update(state, action, reward, info["final_obs"], terminated, truncated)
+        state = next_state
+    return float(np.mean(env.recent_returns()[-10:]))
+
+
+def cartpole_spec(algorithm: dict, net: dict, memory: dict | None = None, max_frame: int = 20000,
+                  num_envs: int = 4, env: str = "CartPole-v1") -> dict:
+    return {"name": "test", "agent": {"name": algorithm["name"], "algorithm": algorithm,
+                                      "memory": memory or {"name": "OnPolicyBatchReplay"}, "net": net},
+            "env": {"name": env, "num_envs": num_envs, "max_frame": max_frame},
+            "meta": {"eval_frequency": max_frame, "max_session": 1}}

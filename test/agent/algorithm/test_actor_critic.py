@@ -1,0 +1,81 @@
+import numpy as np
+import pytest
+import torch
+
+from slm_lab.agent.algorithm.actor_critic import RunningStd
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
+
+A2C_NET = {"type": "MLPNet", "shared": False, "hid_layers": [64, 64], "hid_layers_activation": "tanh",
+           "init_fn": "orthogonal_", "clip_grad_val": 0.5,
+           "actor_optim_spec": {"name": "Adam", "lr": 1e-3}, "critic_optim_spec": {"name": "Adam", "lr": 3e-3}}
+
+
+def a2c(**algorithm) -> dict:
+    return {"name": "ActorCritic", "gamma": 0.5, "val_loss_coef": 0.5, **algorithm}
+
+
+def fake_batch() -> dict[str, torch.Tensor]:
+    """One env, 3 steps: V(s) is the state's first feature (set below); step 0 is truncated
+    (its final obs has V 10), step 1 terminates (its terminal obs has V 99), step 2 is cut."""
+    states = torch.tensor([[1.0], [2.0], [3.0]]).repeat(1, 4).unsqueeze(1)
+    next_states = torch.tensor([[10.0], [99.0], [4.0]]).repeat(1, 4).unsqueeze(1)
+    return {"states": states, "next_states": next_states, "rewards": torch.ones(3, 1),
+            "terminateds": torch.tensor([[False], [True], [False]]),
+            "truncateds": torch.tensor([[True], [False], [False]])}
+
+
+@pytest.mark.parametrize("algorithm, advs, v_targets", [
+    # n-step, γ 0.5: R2 = 1 + 0.5·4 = 3; R1 = 1 (terminated); R0 = 1 + 0.5·10 = 6 (truncated)
+    (a2c(num_step_returns=3), [6 - 1, 1 - 2, 3 - 3], [6, 1, 3]),
+    # GAE λ 0.5: δ = [1 + 5 − 1, 1 − 2, 1 + 2 − 3] = [5, −1, 0]; each step ends its sum
+    # except step 2, the last: A = δ; V^tar = A + V = [6, 1, 3]
+    (a2c(lam=0.5), [5, -1, 0], [6, 1, 3]),
+])
+def test_targets_bootstrap_through_truncation_not_termination(algorithm, advs, v_targets):
+    agent = make_agent(cartpole_spec(algorithm, A2C_NET, max_frame=100))
+    alg = agent.algorithm
+    alg.calc_v = lambda s: s[..., 0]
+    batch = fake_batch()
+    adv, tar = alg.calc_advs_v_targets(batch, batch["states"][..., 0])
+    assert torch.allclose(adv.squeeze(1), torch.tensor(advs, dtype=torch.float32))
+    assert torch.allclose(tar.squeeze(1), torch.tensor(v_targets, dtype=torch.float32))
+
+
+def test_nstep_sets_the_rollout_length():
+    agent = make_agent(cartpole_spec(a2c(num_step_returns=5, training_frequency=32), A2C_NET, max_frame=100))
+    assert agent.memory.capacity == 5
+
+
+@pytest.mark.parametrize("shared, use_same_optim, lrs", [
+    (False, False, {"net": 1e-3, "critic_net": 3e-3}),
+    (False, True, {"net": 1e-3, "critic_net": 1e-3}),
+    (True, False, {"net": 1e-3}),
+])
+def test_actor_critic_nets_and_optimisers(shared, use_same_optim, lrs):
+    net = {**A2C_NET, "shared": shared, "use_same_optim": use_same_optim}
+    alg = make_agent(cartpole_spec(a2c(lam=0.9), net, max_frame=100)).algorithm
+    assert {k: o.param_groups[0]["lr"] for k, o in alg.optims.items()} == lrs
+    pdparam, v = alg.forward(torch.zeros(3, 4))
+    assert pdparam.shape == (3, 2) and v.shape == (3,)
+
+
+def test_running_std_matches_numpy():
+    rs, x = RunningStd(), np.random.default_rng(0).normal(3.0, 5.0, 1000).astype(np.float32)
+    for chunk in np.split(x, 10):
+        rs.update(torch.from_numpy(chunk))
+    assert rs.mean == pytest.approx(x.mean(), rel=1e-4)
+    assert np.sqrt(rs.m2 / rs.count) == pytest.approx(x.std(), rel=1e-4)
+    assert rs.normalize(torch.tensor([x.std()])).item() == pytest.approx(1.0, rel=1e-4)
+
+
+def test_a2c_gae_learns_cartpole():
+    algorithm = a2c(gamma=0.99, lam=0.95, training_frequency=32,
+                    entropy_coef_spec={"name": "no_decay", "start_val": 0.01})
+    assert learn(cartpole_spec(algorithm, A2C_NET, max_frame=40000), seed=0) >= 150
+
+
+def test_a2c_nstep_episodic_memory_runs():
+    algorithm = a2c(gamma=0.99, training_frequency=1)
+    ret = learn(cartpole_spec(algorithm, {**A2C_NET, "shared": True}, {"name": "OnPolicyReplay"},
+                              max_frame=3000, num_envs=2))
+    assert np.isfinite(ret)

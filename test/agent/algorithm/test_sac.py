@@ -1,0 +1,67 @@
+import math
+
+import pytest
+import torch
+from torch import distributions as D
+
+from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, tanh_log_prob
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
+
+
+def test_q_target_bootstraps_unless_terminated():
+    # y = r + γ (1 − term) V(s'): γ 0.9 → [1 + 0.9·3, 2 (terminated), 0 + 0.9·5 (truncated bootstraps)]
+    y = calc_q_targets(torch.tensor([1.0, 2.0, 0.0]), torch.tensor([False, True, False]),
+                       torch.tensor([3.0, 5.0, 5.0]), 0.9)
+    assert torch.allclose(y, torch.tensor([3.7, 2.0, 4.5]))
+
+
+def test_alpha_loss_by_hand():
+    log_alpha = torch.tensor([math.log(2.0)], requires_grad=True)
+    log_probs = torch.tensor([-1.0, -3.0])
+    # α 2, H̄ −1: log π + H̄ = [−2, −4]; J = −mean(2·[−2, −4]) = 6; dJ/dlog α = J = 6 > 0, so a
+    # policy whose entropy (2) is above the target lowers α
+    loss = calc_alpha_loss(log_alpha, log_probs, -1.0)
+    loss.backward()
+    assert loss.item() == pytest.approx(6.0)
+    assert log_alpha.grad.item() == pytest.approx(6.0)
+
+
+def test_tanh_log_prob_correction_by_hand():
+    pd = D.Independent(D.Normal(torch.zeros(1, 1), torch.ones(1, 1)), 1)
+    log_scale = torch.tensor([math.log(2.0)])  # Box [−2, 2]
+    # u 0: log N(0) = −½ ln 2π = −0.918939; log(1 − tanh² 0) = 0; − ln 2 → −1.612086
+    assert tanh_log_prob(pd, torch.zeros(1, 1), log_scale).item() == pytest.approx(-1.612086, abs=1e-5)
+    # u 1: log N(1) = −1.418939; 1 − tanh² 1 = 1 − 0.761594² = 0.419974, ln = −0.867562
+    #   → −1.418939 + 0.867562 − 0.693147 = −1.244524
+    assert tanh_log_prob(pd, torch.ones(1, 1), log_scale).item() == pytest.approx(-1.244524, abs=1e-5)
+    # stays finite where 1 − tanh² u underflows to 0 in float32
+    assert torch.isfinite(tanh_log_prob(pd, torch.full((1, 1), 30.0), log_scale)).all()
+
+
+SAC_NET = {"type": "MLPNet", "hid_layers": [64, 64], "optim_spec": {"name": "Adam", "lr": 1e-3},
+           "update_type": "polyak", "polyak_coef": 0.01}
+SAC_MEMORY = {"name": "Replay", "batch_size": 64, "max_size": 50000}
+
+
+def test_sac_discrete_v_next_is_exact_expectation():
+    agent = make_agent(cartpole_spec({"name": "SoftActorCritic", "action_pdtype": "Categorical"},
+                                     SAC_NET, SAC_MEMORY, max_frame=100))
+    alg = agent.algorithm
+    s = torch.randn(3, 4)
+    pd = alg.action_pd(s)
+    q = torch.min(alg.target_q1_net(s), alg.target_q2_net(s))
+    expected = (pd.probs * (q - alg.alpha * pd.probs.log())).sum(-1)  # Σ_a π (min Q̄ − α log π)
+    assert torch.allclose(alg.calc_v_next(s), expected, atol=1e-6)
+
+
+def test_sac_continuous_acts_inside_the_box():
+    agent = make_agent(cartpole_spec({"name": "SoftActorCritic", "training_start_step": 0}, SAC_NET,
+                                     SAC_MEMORY, max_frame=100, env="Pendulum-v1"))
+    action = agent.act(torch.randn(4, 3).numpy() * 100)
+    assert action.shape == (4, 1) and (abs(action) <= 2.0).all()
+
+
+def test_sac_learns_discrete_cartpole():
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "gamma": 0.99,
+                 "training_start_step": 500, "training_iter": 1}
+    assert learn(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=8000), seed=0) >= 100
