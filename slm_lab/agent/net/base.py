@@ -54,6 +54,31 @@ class NetSpec(SpecModel):
         return net_util.check_lr_scheduler_spec(v)
 
 
+class LayersSpec(NetSpec):
+    """Keys of the nets the lab builds from layers (MLP, conv, recurrent)."""
+
+    hid_layers_activation: str = "relu"
+    out_layer_activation: str | list[str | None] | None = None
+    init_fn: str | None = None
+
+    @field_validator("hid_layers_activation")
+    @classmethod
+    def _check_activation(cls, v: str) -> str:
+        return net_util.check_activation(v)
+
+    @field_validator("out_layer_activation")
+    @classmethod
+    def _check_out_activation(cls, v: str | list[str | None] | None):
+        for name in v if isinstance(v, list) else [v]:
+            net_util.check_activation(name)
+        return v
+
+    @field_validator("init_fn")
+    @classmethod
+    def _check_init_fn(cls, v: str | None) -> str | None:
+        return net_util.check_init_fn(v)
+
+
 class Net(nn.Module):
     """Base of the lab's nets: keeps the spec, picks the device, runs one optimiser step."""
 
@@ -66,6 +91,22 @@ class Net(nn.Module):
         self.out_dim = out_dim
         self.clip_grad_val = net_spec.clip_grad_val
         self.device = net_util.get_device(net_spec.gpu)
+
+    def build_heads(self, d_in: int) -> nn.ModuleList:
+        """One Linear head (with its out_layer_activation) per out_dim entry; sets multi_head."""
+        self.multi_head = isinstance(self.out_dim, (list, tuple))
+        out_dims = list(self.out_dim) if self.multi_head else [self.out_dim]
+        acts = getattr(self.net_spec, "out_layer_activation", None)
+        if not isinstance(acts, list):
+            acts = [acts] * len(out_dims)
+        elif len(acts) != len(out_dims):
+            raise LabError(f"out_layer_activation {acts} needs one entry per head ({len(out_dims)})")
+        return nn.ModuleList(net_util.linear_head(d_in, d, a) for d, a in zip(out_dims, acts))
+
+    def head_outputs(self, z: torch.Tensor, lead: tuple[int, ...] | None = None) -> torch.Tensor | list[torch.Tensor]:
+        """The heads applied to features z; outputs reshaped to `lead` leading dims when given."""
+        outs = [head(z) if lead is None else head(z).reshape(*lead, -1) for head in self.heads]
+        return outs if self.multi_head else outs[0]
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
                    clock: Any, global_net: nn.Module | None = None) -> torch.Tensor:

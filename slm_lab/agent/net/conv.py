@@ -7,8 +7,7 @@ from pydantic import field_validator
 from torch import nn
 
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.base import Net, NetSpec
-from slm_lab.agent.net.mlp import MLPNet
+from slm_lab.agent.net.base import LayersSpec, Net
 from slm_lab.lib.error import LabError
 
 
@@ -20,12 +19,9 @@ class ConvNet(Net):
     1/255 inside the net, so replay memories can keep frames as uint8.
     """
 
-    class Spec(NetSpec):
+    class Spec(LayersSpec):
         conv_hid_layers: list[list[int]]
         fc_hid_layers: list[int] = []
-        hid_layers_activation: str = "relu"
-        out_layer_activation: str | list[str | None] | None = None
-        init_fn: str | None = None
         normalize: bool = False
         batch_norm: bool = False
 
@@ -37,16 +33,6 @@ class ConvNet(Net):
                     raise ValueError(f"each conv layer is [out_channels, kernel, stride, padding, "
                                      f"dilation] (3 to 5 numbers), got {layer}")
             return v
-
-        @field_validator("hid_layers_activation")
-        @classmethod
-        def _check_activation(cls, v: str) -> str:
-            return net_util.check_activation(v)
-
-        @field_validator("init_fn")
-        @classmethod
-        def _check_init_fn(cls, v: str | None) -> str | None:
-            return net_util.check_init_fn(v)
 
     def __init__(self, net_spec: Spec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
         super().__init__(net_spec, in_dim, out_dim)
@@ -60,13 +46,8 @@ class ConvNet(Net):
         with torch.no_grad():  # infer the flattened conv output size from a dummy frame
             conv_dim = self.conv(torch.zeros(1, *in_dim)).flatten(1).shape[1]
         dims = [conv_dim, *net_spec.fc_hid_layers]
-        self.fc = nn.Sequential(*[m for d_in, d_out in zip(dims[:-1], dims[1:])
-                                  for m in (nn.Linear(d_in, d_out), net_util.get_activation(net_spec.hid_layers_activation))])
-        self.multi_head = isinstance(out_dim, (list, tuple))
-        out_dims = list(out_dim) if self.multi_head else [out_dim]
-        acts = net_spec.out_layer_activation
-        acts = acts if isinstance(acts, list) else [acts] * len(out_dims)
-        self.heads = nn.ModuleList(MLPNet._head(dims[-1], d, a) for d, a in zip(out_dims, acts))
+        self.fc = nn.Sequential(*net_util.fc_layers(dims, net_spec.hid_layers_activation))
+        self.heads = self.build_heads(dims[-1])
         if net_spec.init_fn is not None:
             net_util.init_params(self, net_spec.init_fn, net_spec.hid_layers_activation)
         self.to(self.device)
@@ -84,8 +65,7 @@ class ConvNet(Net):
         x = x.reshape(-1, *x.shape[-3:])
         x = x.float() / 255.0 if self.net_spec.normalize else x.float()
         z = self.fc(self.conv(x).flatten(1))
-        outs = [head(z).reshape(*lead, -1) for head in self.heads]
-        return outs if self.multi_head else outs[0]
+        return self.head_outputs(z, lead)
 
 
 class DuelingConvNet(ConvNet):

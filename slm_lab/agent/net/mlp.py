@@ -7,9 +7,8 @@ from pydantic import field_validator
 from torch import nn
 
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.base import Net, NetSpec
+from slm_lab.agent.net.base import LayersSpec, Net
 from slm_lab.lib import logger
-from slm_lab.lib.error import LabError
 
 log = logger.get_logger(__name__)
 
@@ -21,27 +20,12 @@ class MLPNet(Net):
     loc and scale, or [n_actions, 1] for a shared actor-critic): a list of tensors.
     """
 
-    class Spec(NetSpec):
+    class Spec(LayersSpec):
         hid_layers: list[int]
-        hid_layers_activation: str = "relu"
-        out_layer_activation: str | list[str | None] | None = None
-        init_fn: str | None = None
         batch_norm: bool = False
         # in the lab's own a2c_gae_cartpole spec; the original MLPNet never read it (only
         # ConvNet scales pixels by 1/255), so it is accepted, and warned about, as a no-op
         normalize: bool = False
-
-        @field_validator("hid_layers_activation")
-        @classmethod
-        def _check_activation(cls, v: str) -> str:
-            return net_util.check_activation(v)
-
-        @field_validator("out_layer_activation")
-        @classmethod
-        def _check_out_activation(cls, v: str | list[str | None] | None):
-            for name in v if isinstance(v, list) else [v]:
-                net_util.check_activation(name)
-            return v
 
         @field_validator("normalize")
         @classmethod
@@ -50,11 +34,6 @@ class MLPNet(Net):
                 log.warning("net.normalize has no effect on MLPNet (it scales ConvNet pixels)")
             return v
 
-        @field_validator("init_fn")
-        @classmethod
-        def _check_init_fn(cls, v: str | None) -> str | None:
-            return net_util.check_init_fn(v)
-
     def __init__(self, net_spec: Spec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
         super().__init__(net_spec, in_dim, out_dim)
         # inputs with a shape (e.g. stacked frames) are flattened over their trailing dims
@@ -62,10 +41,7 @@ class MLPNet(Net):
         dims = [net_util.flat_dim(in_dim), *net_spec.hid_layers]
         self.body = nn.Sequential(*[layer for d_in, d_out in zip(dims[:-1], dims[1:])
                                     for layer in self._hid_layer(d_in, d_out)])
-        self.multi_head = isinstance(out_dim, (list, tuple))
-        out_dims = list(out_dim) if self.multi_head else [out_dim]
-        self.heads = nn.ModuleList(self._head(dims[-1], d, act)
-                                   for d, act in zip(out_dims, self._out_activations(len(out_dims))))
+        self.heads = self.build_heads(dims[-1])
         if net_spec.init_fn is not None:
             net_util.init_params(self, net_spec.init_fn, net_spec.hid_layers_activation)
         self.to(self.device)
@@ -75,23 +51,6 @@ class MLPNet(Net):
         return [nn.Linear(d_in, d_out), *norm,
                 net_util.get_activation(self.net_spec.hid_layers_activation)]
 
-    def _out_activations(self, n_heads: int) -> list[str | None]:
-        acts = self.net_spec.out_layer_activation
-        if not isinstance(acts, list):
-            return [acts] * n_heads
-        if len(acts) != n_heads:
-            raise LabError(f"out_layer_activation {acts} needs one entry per head ({n_heads})")
-        return acts
-
-    @staticmethod
-    def _head(d_in: int, d_out: int, activation: str | None) -> nn.Module:
-        linear = nn.Linear(d_in, d_out)
-        if activation is None or activation.lower() == "none":
-            return linear
-        return nn.Sequential(linear, net_util.get_activation(activation))
-
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
         x = x.flatten(start_dim=x.dim() - self.in_ndim)
-        z = self.body(x)
-        outs = [head(z) for head in self.heads]
-        return outs if self.multi_head else outs[0]
+        return self.head_outputs(self.body(x))

@@ -294,6 +294,19 @@ def load(obj: Any, path: str) -> None:
     obj.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
 
 
+def linear_head(d_in: int, d_out: int, activation: str | None) -> nn.Module:
+    """A Linear output layer, followed by its activation unless that is None or 'none'."""
+    linear = nn.Linear(d_in, d_out)
+    if activation is None or activation.lower() == "none":
+        return linear
+    return nn.Sequential(linear, get_activation(activation))
+
+
+def fc_layers(dims: list[int], activation: str) -> list[nn.Module]:
+    """Linear + activation for each consecutive pair of dims."""
+    return [m for d_in, d_out in zip(dims[:-1], dims[1:]) for m in (nn.Linear(d_in, d_out), get_activation(activation))]
+
+
 def flat_dim(in_dim: int | tuple[int, ...]) -> int:
     """Number of input features of an int dim or a shape tuple."""
     return math.prod(in_dim) if isinstance(in_dim, (tuple, list, torch.Size)) else int(in_dim)

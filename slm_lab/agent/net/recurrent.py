@@ -9,8 +9,7 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.base import Net, NetSpec
-from slm_lab.agent.net.mlp import MLPNet
+from slm_lab.agent.net.base import LayersSpec, Net
 from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
 
@@ -28,12 +27,9 @@ class RecurrentNet(Net):
     in the original lab, and no hidden state is carried between steps or stored in memory.
     """
 
-    class Spec(NetSpec):
+    class Spec(LayersSpec):
         cell_type: Literal["RNN", "LSTM", "GRU"] = "GRU"
         fc_hid_layers: list[int] = []
-        hid_layers_activation: str = "relu"
-        out_layer_activation: str | list[str | None] | None = None
-        init_fn: str | None = None
         rnn_hidden_size: int = Field(ge=1)
         rnn_num_layers: int = Field(1, ge=1)
         bidirectional: bool = False
@@ -42,11 +38,6 @@ class RecurrentNet(Net):
         # and warned about, as a no-op so those specs run unchanged
         hid_layers: list[int] | None = None
 
-        @field_validator("hid_layers_activation")
-        @classmethod
-        def _check_activation(cls, v: str) -> str:
-            return net_util.check_activation(v)
-
         @field_validator("hid_layers")
         @classmethod
         def _warn_hid_layers(cls, v: list[int] | None) -> list[int] | None:
@@ -54,27 +45,17 @@ class RecurrentNet(Net):
                 log.warning("net.hid_layers has no effect on RecurrentNet (fc_hid_layers are its layers)")
             return v
 
-        @field_validator("init_fn")
-        @classmethod
-        def _check_init_fn(cls, v: str | None) -> str | None:
-            return net_util.check_init_fn(v)
-
     def __init__(self, net_spec: Spec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
         super().__init__(net_spec, in_dim, out_dim)
         obs_dim = _obs_dim(in_dim, net_spec.seq_len)
         dims = [obs_dim, *net_spec.fc_hid_layers]
         act = net_spec.hid_layers_activation
-        self.fc = nn.Sequential(*[m for d_in, d_out in zip(dims[:-1], dims[1:])
-                                  for m in (nn.Linear(d_in, d_out), net_util.get_activation(act))])
+        self.fc = nn.Sequential(*net_util.fc_layers(dims, act))
         self.rnn = CELLS[net_spec.cell_type](dims[-1], net_spec.rnn_hidden_size, net_spec.rnn_num_layers,
                                              batch_first=True, bidirectional=net_spec.bidirectional)
         self.num_dirs = 2 if net_spec.bidirectional else 1
         hid_dim = net_spec.rnn_hidden_size * self.num_dirs
-        self.multi_head = isinstance(out_dim, (list, tuple))
-        out_dims = list(out_dim) if self.multi_head else [out_dim]
-        acts = net_spec.out_layer_activation
-        acts = acts if isinstance(acts, list) else [acts] * len(out_dims)
-        self.heads = nn.ModuleList(MLPNet._head(hid_dim, d, a) for d, a in zip(out_dims, acts))
+        self.heads = self.build_heads(hid_dim)
         if net_spec.init_fn is not None:  # Linear layers only: torch's RNN init suits the cells
             net_util.init_params(self, net_spec.init_fn, act)
         self.to(self.device)
@@ -87,8 +68,7 @@ class RecurrentNet(Net):
         h_n = h_n[0] if isinstance(h_n, tuple) else h_n  # an LSTM also returns its cell state
         # h_n is (layers · dirs, batch, hidden): the last layer's directions, side by side
         z = h_n[-self.num_dirs:].transpose(0, 1).flatten(1)
-        outs = [head(z).reshape(*lead, -1) for head in self.heads]
-        return outs if self.multi_head else outs[0]
+        return self.head_outputs(z, lead)
 
 
 def _obs_dim(in_dim: int | tuple[int, ...], seq_len: int) -> int:
