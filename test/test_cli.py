@@ -156,3 +156,19 @@ def test_convnet_on_vector_observations(tmp_path):
     result = run_cli(write(tmp_path, "s.json", json.dumps({"s": spec})), "s", "train", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
     assert "needs image observations" in result.stderr and "(4,)" in result.stderr
+
+
+@pytest.mark.parametrize("algorithm", ["DQN", "SARSA"])
+def test_value_based_algorithm_on_continuous_actions(algorithm, tmp_path):
+    spec = {
+        "agent": {"name": algorithm, "algorithm": {"name": algorithm, "action_policy": "epsilon_greedy",
+                                                   "explore_var_spec": {"name": "no_decay", "start_val": 0.1}},
+                  "memory": {"name": "Replay", "batch_size": 8, "max_size": 100} if algorithm == "DQN"
+                  else {"name": "OnPolicyBatchReplay"},
+                  "net": {"type": "MLPNet", "hid_layers": [8], "optim_spec": {"name": "Adam", "lr": 0.01}}},
+        "env": {"name": "Pendulum-v1", "max_frame": 300},
+        "meta": {"eval_frequency": 100, "max_session": 1},
+    }
+    result = run_cli(write(tmp_path, "s.json", json.dumps({"s": spec})), "s", "train", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
+    assert "needs a Discrete action space" in result.stderr
