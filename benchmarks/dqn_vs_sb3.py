@@ -17,11 +17,11 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+from cartpole_eval import evaluate
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
        "gamma": 0.99, "target_update_interval": 10, "train_freq": 256, "gradient_steps": 128,
        "exploration_fraction": 0.16, "exploration_final_eps": 0.04, "net_arch": [256, 256]}
-EVAL_EPISODES = 10
 
 
 def lab_spec(steps: int) -> dict:
@@ -46,19 +46,6 @@ def lab_spec(steps: int) -> dict:
         "meta": {"eval_frequency": steps, "log_frequency": steps, "max_session": 1},
     }
 
-
-def evaluate(act, seed: int) -> float:
-    """Mean return of EVAL_EPISODES greedy episodes on a fresh env."""
-    env, returns = gym.make("CartPole-v1"), []
-    for i in range(EVAL_EPISODES):
-        obs, _ = env.reset(seed=10_000 + seed * 100 + i)
-        done, total = False, 0.0
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(act(obs))
-            total += reward
-            done = terminated or truncated
-        returns.append(total)
-    return float(np.mean(returns))
 
 
 def run_lab(seed: int, steps: int) -> tuple[float, float]:

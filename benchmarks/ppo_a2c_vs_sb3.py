@@ -24,26 +24,13 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+from cartpole_eval import evaluate
 
 ENV = "CartPole-v1"
-EVAL_EPISODES = 10
 # (spec file, spec name, rl-zoo3's n_timesteps)
 LAB_SPECS = {"ppo": ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", 100_000),
              "a2c": ("benchmark/a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", 500_000)}
 
-
-def evaluate(act, seed: int) -> float:
-    """Mean return of EVAL_EPISODES deterministic episodes on a fresh env."""
-    env, returns = gym.make(ENV), []
-    for i in range(EVAL_EPISODES):
-        obs, _ = env.reset(seed=10_000 + seed * 100 + i)
-        done, total = False, 0.0
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(act(obs))
-            total += reward
-            done = terminated or truncated
-        returns.append(total)
-    return float(np.mean(returns))
 
 
 def lab_spec(algo: str, steps: int):
