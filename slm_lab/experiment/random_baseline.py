@@ -17,7 +17,7 @@ from slm_lab.spec.sections import EnvSpec
 
 log = logger.get_logger(__name__)
 TABLE = Path(__file__).resolve().parents[1] / "spec" / "_random_baseline.json"
-MAX_EPISODE_STEPS = 108_000  # the usual cap of an Atari game (30 min at 60 Hz)
+MAX_EPISODE_STEPS = 27_000  # the usual Atari cap: 108k frames (30 min at 60 Hz) at 4 frames a step
 
 
 def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> dict:
