@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -22,3 +23,11 @@ def evaluate(act: Callable[[np.ndarray], int], seed: int, env_id: str = "CartPol
             done = terminated or truncated
         returns.append(total)
     return float(np.mean(returns))
+
+
+def learn_sb3(model, steps: int, seed: int) -> tuple[float, float]:
+    """Wall time of a Stable-Baselines3 model's `learn`, and its greedy evaluation return."""
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - start
+    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)

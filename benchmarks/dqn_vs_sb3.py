@@ -17,7 +17,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from cartpole_eval import evaluate
+from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
        "gamma": 0.99, "target_update_interval": 10, "train_freq": 256, "gradient_steps": 128,
@@ -73,10 +73,7 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
     kwargs = {k: v for k, v in ZOO.items() if k != "net_arch"}
     model = DQN("MlpPolicy", gym.make("CartPole-v1"), policy_kwargs={"net_arch": ZOO["net_arch"]},
                 seed=seed, device="cpu", verbose=0, **kwargs)
-    start = time.perf_counter()
-    model.learn(total_timesteps=steps)
-    wall = time.perf_counter() - start
-    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)
+    return learn_sb3(model, steps, seed)
 
 
 def main() -> None:

@@ -24,7 +24,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from cartpole_eval import evaluate
+from cartpole_eval import evaluate, learn_sb3
 
 ENV = "CartPole-v1"
 # (spec file, spec name, rl-zoo3's n_timesteps)
@@ -79,10 +79,7 @@ def run_sb3(algo: str, seed: int, steps: int) -> tuple[float, float]:
                     seed=seed, device="cpu", verbose=0)
     else:
         model = A2C("MlpPolicy", env, ent_coef=0.0, seed=seed, device="cpu", verbose=0)
-    start = time.perf_counter()
-    model.learn(total_timesteps=steps)
-    wall = time.perf_counter() - start
-    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)
+    return learn_sb3(model, steps, seed)
 
 
 def main() -> None:
