@@ -76,7 +76,7 @@ class Session:
                 if clock.frame >= next_eval:
                     next_eval += self.eval_frequency
                     self._eval_checkpoint()
-                if clock.t % 64 == 0:
+                if self.progress.active and clock.t % 64 == 0:  # total_reward is a nanmean: skip it unless shown
                     self.progress.update(clock.frame, env.total_reward)
         self.progress.close()
         if stop:
