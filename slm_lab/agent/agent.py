@@ -11,12 +11,15 @@ from slm_lab.agent.metrics import MetricsTracker
 
 
 class Agent:
-    """Acts in a (vector) env, stores what it saw and trains when its memory says so."""
+    """Acts in a (vector) env, stores what it saw and trains when its memory says so.
 
-    def __init__(self, spec, env):
+    `global_nets` makes it a Hogwild worker of a trial's one global agent (book ch. 8).
+    """
+
+    def __init__(self, spec, env, global_nets=None):
         agent_spec = spec.agent
         self.memory = MEMORIES[agent_spec.memory.name](agent_spec.memory, agent_spec.algorithm, env)
-        self.algorithm = ALGORITHMS[agent_spec.algorithm.name](spec, self.memory, env)
+        self.algorithm = ALGORITHMS[agent_spec.algorithm.name](spec, self.memory, env, global_nets)
         self.metrics = MetricsTracker(env, self.algorithm)
 
     def act(self, state: np.ndarray) -> np.ndarray:

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from slm_lab.experiment.analysis import COLUMNS
+from slm_lab.experiment.analysis import COLUMNS, MA_WINDOW
 
-MA_WINDOW = 100  # total_reward_ma averages the last 100 checkpoint returns
 
 
 class MetricsTracker:

@@ -7,6 +7,8 @@ Per session, over eval checkpoints i with return R_i and a random-policy baselin
     stability = 1 - |Σ_{i<N} min(strength_{i+1} - strength_i, 0) / Σ_{i<N} strength_i|
 Per trial, over sessions j: the session means, plus
     consistency = 1 - 2 Σ_i std_j(strength_ij) / Σ_i mean_j(strength_ij)
+A Hogwild trial (meta.distributed) has one global agent: its metrics are those of the
+workers' merged curve (global_agent_df); consistency is still over the workers.
 
 Formulas follow the original SLM Lab (kengz/SLM-Lab, slm_lab/experiment/analysis.py).
 Undefined values (a zero denominator, too few checkpoints) are nan, never an exception or inf.
@@ -25,10 +27,11 @@ from slm_lab.lib.plot import plot_multi_trial, plot_session, plot_trial
 __all__ = [
     "COLUMNS", "SESSION_METRICS", "TRIAL_METRICS",
     "calc_strength", "calc_efficiency", "calc_stability", "calc_consistency",
-    "calc_session_metrics", "calc_trial_metrics",
+    "calc_session_metrics", "calc_trial_metrics", "global_agent_df", "calc_global_trial_metrics",
     "plot_session", "plot_trial", "plot_multi_trial",
 ]
 
+MA_WINDOW = 100  # total_reward_ma averages the last 100 checkpoint returns
 # columns of the session dataframes (info/*_session_df_{train|eval}.csv); one row per checkpoint
 COLUMNS = [
     "epi", "t", "wall_t", "opt_step", "frame", "fps", "total_reward", "total_reward_ma",
@@ -156,3 +159,37 @@ def calc_trial_metrics(session_metrics: list[dict], session_dfs: list[pd.DataFra
         "consistency": calc_consistency(strength_series),
         "num_sessions": len(session_metrics),
     }
+
+
+# columns that add up over Hogwild workers: each counts what one worker did for the global agent
+_SUMMED = ["epi", "t", "opt_step", "frame", "fps"]
+
+
+def global_agent_df(worker_dfs: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """The global agent's eval curve from its Hogwild workers' eval dataframes.
+
+    Checkpoint k of the global agent is the workers' k-th rows together (as many as the
+    shortest worker has): counts (frame, opt_step, epi, t, fps) add up, wall_t is the latest,
+    the rest (total_reward, loss, ...) are means over workers; total_reward_ma is recomputed
+    over the merged returns.
+    """
+    if not worker_dfs:
+        raise ValueError("global_agent_df needs at least one worker dataframe")
+    n = min(len(df) for df in worker_dfs)
+    rows = [df.iloc[:n].reset_index(drop=True) for df in worker_dfs]
+    merged = {}
+    for col in COLUMNS:
+        values = pd.concat([df[col] for df in rows], axis=1).astype(float)
+        merged[col] = (values.sum(axis=1) if col in _SUMMED else
+                       values.max(axis=1) if col == "wall_t" else values.mean(axis=1))
+    out = pd.DataFrame(merged, columns=COLUMNS)
+    out["total_reward_ma"] = out["total_reward"].rolling(MA_WINDOW, min_periods=1).mean()
+    return out
+
+
+def calc_global_trial_metrics(global_df: pd.DataFrame, worker_dfs: Sequence[pd.DataFrame],
+                              random_return: float) -> dict[str, float]:
+    """A Hogwild trial's metrics: the global agent's, with consistency over its workers."""
+    worker_strengths = [calc_strength(_returns_rows(df)["total_reward"], random_return) for df in worker_dfs]
+    return {**calc_session_metrics(global_df, random_return),
+            "consistency": calc_consistency(worker_strengths), "num_sessions": len(worker_dfs)}

@@ -16,6 +16,7 @@ import pandas as pd
 import torch
 
 from slm_lab.agent.agent import Agent
+from slm_lab.agent.hogwild import GlobalNets
 from slm_lab.agent.net.base import NonFiniteError
 from slm_lab.env import make_env
 from slm_lab.experiment import analysis, checkpoint
@@ -40,14 +41,15 @@ class Session:
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
-                 resume: bool = False, progress: bool = False, on_eval: Callable[[dict], None] | None = None):
+                 resume: bool = False, progress: bool = False, on_eval: Callable[[dict], None] | None = None,
+                 global_nets: GlobalNets | None = None):
         self.spec, self.run_dir, self.seed = spec, run_dir, seed
         self.on_eval = on_eval  # e.g. a Ray Tune report; called with each eval row
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
         torch.set_num_threads(1)  # sessions run side by side; small nets gain nothing from threads
         self.env = make_env(spec.env, seed)
-        self.agent = Agent(spec, self.env)
+        self.agent = Agent(spec, self.env, global_nets)
         meta = spec.meta
         self.log_frequency = meta.log_frequency or meta.eval_frequency
         self.eval_frequency = meta.eval_frequency
@@ -177,8 +179,9 @@ def _next_multiple(frame: int, frequency: int) -> int:
     return (frame // frequency + 1) * frequency
 
 
-def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
-                resume: bool = False, on_eval: Callable[[dict], None] | None = None) -> dict | Exception:
+def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int, resume: bool = False,
+                on_eval: Callable[[dict], None] | None = None,
+                global_nets: GlobalNets | None = None) -> dict | Exception:
     """Process entry point: rebuild the spec, run one session, return its metrics.
 
     A crash is logged with its traceback in the session's log and returned, not raised, so that
@@ -191,7 +194,7 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
     handler = logger.add_file_handler(str(run_dir.path("log", f"{prename}.log")))
     try:
         return Session(spec, run_dir, trial, session, seed, resume=resume, progress=session == 0,
-                       on_eval=on_eval).run()
+                       on_eval=on_eval, global_nets=global_nets).run()
     except Interrupted as err:
         log.warning(str(err))
         return err
@@ -207,6 +210,10 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
 
 class Trial:
     """`max_session` sessions of one spec over different seeds, in parallel processes.
+
+    With `meta.distributed` the sessions are Hogwild workers of one global agent (book ch. 8):
+    each trains the trial's global nets (slm_lab/agent/hogwild.py) for max_frame / max_session
+    frames, and the trial's metrics and graph describe the global agent.
 
     With `resume`, each session continues from its checkpoint in `run_dir`, with the seeds
     the trial recorded there. `on_eval(frame, total_reward_ma)` (optional, e.g. a Ray Tune
@@ -225,6 +232,8 @@ class Trial:
         seeds = self._recorded_seeds() if self.resume else \
             [self.seed + s for s in range(self.spec.meta.max_session)]
         self.run_dir.write_spec(self.spec.name, spec_dict, self.prename, seeds=seeds, trial=self.trial)
+        if self.spec.meta.distributed:  # the original lab's split: the workers share the frame budget
+            spec_dict["env"]["max_frame"] = self.spec.env.max_frame // self.spec.meta.max_session
         results = self._run_sessions(spec_dict, seeds)
         done = {s: m for s, m in results.items() if not isinstance(m, Exception)}
         errors = {s: e for s, e in results.items() if isinstance(e, Exception)}
@@ -256,14 +265,17 @@ class Trial:
         args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed, self.resume)
                 for s, seed in enumerate(seeds)]
         evals = _EvalMean(len(args), self.on_eval) if self.on_eval else None
+        global_nets = self._global_nets(spec_dict) if self.spec.meta.distributed else None
         if len(args) == 1:
-            return {0: run_session(*args[0], on_eval=evals and functools.partial(evals.update, 0))}
+            return {0: run_session(*args[0], on_eval=evals and functools.partial(evals.update, 0),
+                                   global_nets=global_nets)}
         # one process per session, so a session killed outright cannot break the others
         ctx = mp.get_context("spawn")
         pipes = [ctx.Pipe(duplex=False) for _ in args]
         queue = ctx.Queue() if evals else None
         procs = [ctx.Process(target=_session_worker, args=(send, *a), daemon=True,
-                             kwargs={"on_eval": queue and functools.partial(_put_eval, queue, s)})
+                             kwargs={"on_eval": queue and functools.partial(_put_eval, queue, s),
+                                     "global_nets": global_nets})
                  for s, ((_, send), a) in enumerate(zip(pipes, args))]
         drain = threading.Thread(target=_drain_evals, args=(queue, evals), daemon=True) if queue else None
         if drain:
@@ -281,22 +293,44 @@ class Trial:
             drain.join()
         return results
 
+    def _global_nets(self, spec_dict: dict) -> GlobalNets:
+        """The global agent's nets, built here once; on resume, restored from session 0's checkpoint."""
+        spec = load_spec_dict(spec_dict)
+        util.set_random_seed(self.seed)
+        env = make_env(spec.env, self.seed)
+        try:
+            agent = Agent(spec, env)
+            if self.resume:
+                path = self.run_dir.path("model", f"{RunDir.prename(spec.name, self.trial, 0)}_resume.pt")
+                agent.algorithm.load_state_dict(checkpoint.load(path)["algorithm"])
+            return GlobalNets.from_algorithm(agent.algorithm, spec.meta.distributed)
+        finally:
+            env.close()
+
     def _analyse(self, session_metrics: dict[int, dict]) -> dict:
         dfs = [pd.read_csv(self.run_dir.path("info", f"{self.prename}_s{s}_session_df_eval.csv"))
                for s in session_metrics]
-        metrics = analysis.calc_trial_metrics(list(session_metrics.values()), dfs)
+        title = self.prename
+        if self.spec.meta.distributed:
+            global_df = analysis.global_agent_df(dfs)
+            util.atomic_write_csv(global_df, self.run_dir.path("info", f"{self.prename}_global_df_eval.csv"))
+            metrics = analysis.calc_global_trial_metrics(
+                global_df, dfs, get_random_baseline(self.spec.env.name))
+            dfs, title = [global_df], f"{self.prename}: global agent of {len(session_metrics)} Hogwild workers"
+        else:
+            metrics = analysis.calc_trial_metrics(list(session_metrics.values()), dfs)
         metrics["sessions"] = sorted(session_metrics)
         name = f"{self.prename}_trial_metrics_scalar.json"
         util.atomic_write_json(self.run_dir.path("info", name), metrics)
         util.atomic_write_json(self.run_dir.path("", name), metrics)
         graph = f"{self.prename}_trial_graph_mean_returns.png"
-        plot.plot_trial(dfs, self.run_dir.path("graph", graph), self.prename)
+        plot.plot_trial(dfs, self.run_dir.path("graph", graph), title)
         shutil.copyfile(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
         return metrics
 
 
-def _session_worker(send, *args, on_eval=None) -> None:
-    send.send(run_session(*args, on_eval=on_eval))
+def _session_worker(send, *args, on_eval=None, global_nets=None) -> None:
+    send.send(run_session(*args, on_eval=on_eval, global_nets=global_nets))
     send.close()
 
 

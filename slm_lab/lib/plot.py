@@ -105,7 +105,7 @@ def plot_trial(session_dfs: Sequence[pd.DataFrame], path: str | os.PathLike, tit
     if not session_dfs:
         raise ValueError("plot_trial needs at least one session dataframe")
     cols = ["total_reward", "total_reward_ma"]
-    fig, axes = _new_figure(len(cols), f"{title} ({len(session_dfs)} sessions)")
+    fig, axes = _new_figure(len(cols), f"{title} ({len(session_dfs)} sessions)" if len(session_dfs) > 1 else title)
     for ax, col in zip(axes, cols):
         _plot_band(ax, trial_curve(session_dfs, col), col, label="mean ± std")
         ax.set_ylabel(col)

@@ -133,3 +133,27 @@ def test_trial_metrics_reject_mismatched_inputs():
         calc_trial_metrics([], [])
     with pytest.raises(ValueError):
         calc_trial_metrics([calc_session_metrics(make_eval_df([1.0]), 0.0)], [])
+
+
+def test_global_agent_df_merges_hogwild_workers_checkpoint_by_checkpoint():
+    w0 = make_eval_df([1.0, float("nan"), 3.0], frames=[10, 20, 30], opt_steps=(1, 2, 3))
+    w1 = make_eval_df([3.0, 5.0, 7.0, 9.0], frames=[10, 20, 30, 40], opt_steps=(4, 5, 6, 7))
+    w0["wall_t"], w1["wall_t"] = [0.0, 1.0, 2.0, 9.0], [0.0, 2.0, 3.0, 4.0, 5.0]
+    df = analysis.global_agent_df([w0, w1])
+    assert df["frame"].tolist() == [0, 20, 40, 60]  # the shortest worker's 4 checkpoints, frames added
+    assert df["opt_step"].tolist() == [0, 5, 7, 9]
+    assert df["wall_t"].tolist() == [0.0, 2.0, 3.0, 9.0]
+    np.testing.assert_array_equal(df["total_reward"], [np.nan, 2.0, 5.0, 5.0])  # nan-skipping means
+    np.testing.assert_array_equal(df["total_reward_ma"], [np.nan, 2.0, 3.5, 4.0])
+
+
+def test_global_trial_metrics_are_the_global_curves_with_consistency_over_workers():
+    w0 = make_eval_df([0.0, 2.0, 1.0, 3.0])
+    w1 = make_eval_df([2.0, 4.0, 3.0, 5.0])
+    global_df = analysis.global_agent_df([w0, w1])
+    metrics = analysis.calc_global_trial_metrics(global_df, [w0, w1], RANDOM_RETURN)
+    assert metrics["frame"] == 800 and metrics["num_sessions"] == 2
+    assert metrics["strength"] == pytest.approx(np.mean([2, 4, 3, 5]))  # global returns 1, 3, 2, 4
+    assert metrics["final_return"] == 4.0
+    # strengths per checkpoint: w0 1,3,2,4; w1 3,5,4,6 → sample std √2 each, means 2,4,3,5 sum 14
+    assert metrics["consistency"] == pytest.approx(1 - 2 * 4 * math.sqrt(2) / 14)

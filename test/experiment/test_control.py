@@ -42,3 +42,31 @@ def test_session_seeds_are_recorded(tmp_path):
     record = json.loads(run_dir.path("", "c_t0_s0_spec.json").read_text())["_run"]
     assert record["seed"] == 4 and record["session"] == 0
     assert json.loads(run_dir.path("", "c_t0_spec.json").read_text())["_run"]["seeds"] == [4]
+
+
+def hogwild_spec(distributed, max_session=2, max_frame=800):
+    return load_spec_dict({
+        "name": "h",
+        "agent": {"name": "A3C", "algorithm": {"name": "ActorCritic", "lam": 0.95, "training_frequency": 32},
+                  "memory": {"name": "OnPolicyBatchReplay"},
+                  "net": {"type": "MLPNet", "hid_layers": [16], "shared": True,
+                          "optim_spec": {"name": "GlobalAdam", "lr": 0.01}}},
+        "env": {"name": "CartPole-v1", "max_frame": max_frame},
+        "meta": {"distributed": distributed, "eval_frequency": 100, "max_session": max_session,
+                 "random_seed": 3},
+    })
+
+
+@pytest.mark.parametrize("distributed", ["shared", "synced"])
+def test_a_hogwild_trial_trains_one_global_agent_on_a_split_frame_budget(tmp_path, distributed):
+    import multiprocessing as mp
+
+    run_dir = RunDir.create("h", tmp_path)
+    metrics = Trial(hogwild_spec(distributed), run_dir).run()
+    assert not mp.active_children()  # every worker process has exited
+    for s in (0, 1):  # each worker ran half of max_frame
+        assert pd.read_csv(run_dir.path("info", f"h_t0_s{s}_session_df_eval.csv"))["frame"].iloc[-1] == 400
+    global_df = pd.read_csv(run_dir.path("info", "h_t0_global_df_eval.csv"))
+    assert global_df["frame"].iloc[-1] == 800 and global_df["opt_step"].iloc[-1] > 0
+    assert metrics["frame"] == 800 and metrics["num_sessions"] == 2
+    assert run_dir.path("", "h_t0_trial_graph_mean_returns.png").exists()

@@ -60,9 +60,9 @@ class ActorCritic(Reinforce):
         normalize_v_targets: bool = False
         symlog: bool = False  # the critic learns symlog(V) (DreamerV3), for large returns
 
-    def __init__(self, spec, memory, env):
+    def __init__(self, spec, memory, env, global_nets=None):
         # Reinforce.__init__ would build a policy-only net; the nets are built here instead
-        super(Reinforce, self).__init__(spec, memory, env)
+        super(Reinforce, self).__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.shared = spec.agent.net.shared
         self._build_nets(spec.agent.net, env)

@@ -11,6 +11,7 @@ import torch
 from slm_lab.spec.base import ScheduleSpec, SpecModel
 
 if TYPE_CHECKING:
+    from slm_lab.agent.hogwild import GlobalNets
     from slm_lab.agent.memory.base import Memory
     from slm_lab.env.base import Env
 
@@ -34,17 +35,19 @@ class Algorithm(ABC):
 
     Every trained net is registered in `self.nets` (with its optimiser in `self.optims` and lr
     scheduler in `self.lr_schedulers`, keyed alike) so that save, load, resume and Hogwild
-    sharing find them all in one place.
+    sharing find them all in one place. With `global_nets` (a Hogwild worker) each trained
+    net is attached to the global net of its name (slm_lab/agent/hogwild.py).
     """
 
     Spec: ClassVar[type[AlgorithmSpec]] = AlgorithmSpec
 
-    def __init__(self, spec, memory: Memory, env: Env):
+    def __init__(self, spec, memory: Memory, env: Env, global_nets: GlobalNets | None = None):
         self.spec = spec  # the full canonical spec (agent.algorithm is an instance of Spec)
         self.algorithm_spec = spec.agent.algorithm
         self.memory = memory
         self.env = env
         self.clock = env.clock
+        self.global_nets = global_nets
         self.nets: dict[str, torch.nn.Module] = {}
         self.optims: dict[str, torch.optim.Optimizer] = {}
         self.lr_schedulers: dict[str, object] = {}
@@ -56,8 +59,11 @@ class Algorithm(ABC):
         from slm_lab.agent.net import NETS, net_util
 
         net = NETS[net_spec.type](net_spec, in_dim, out_dim)
-        self.nets[name] = net
-        self.optims[name] = net_util.get_optim(net, net_spec.optim_spec)
+        if self.global_nets is None:
+            optim = net_util.get_optim(net, net_spec.optim_spec)
+        else:
+            net, optim = self.global_nets.attach(name, net)
+        self.nets[name], self.optims[name] = net, optim
         self.lr_schedulers[name] = net_util.get_lr_scheduler(
             self.optims[name], net_spec.lr_scheduler_spec, self.clock)
         return net
@@ -92,7 +98,9 @@ class Algorithm(ABC):
                 "schedules": {k: v.state_dict() for k, v in vars(self).items() if isinstance(v, Schedule)}}
 
     def load_state_dict(self, state: dict) -> None:
-        for group in ("nets", "optims", "lr_schedulers"):
+        """Restore `state_dict`; a Hogwild worker keeps the global nets, which the trial restored."""
+        groups = ("lr_schedulers",) if self.global_nets else ("nets", "optims", "lr_schedulers")
+        for group in groups:
             for k, v in getattr(self, group).items():
                 v.load_state_dict(state[group][k])
         for k, v in state["schedules"].items():

@@ -37,8 +37,8 @@ class VanillaDQN(SARSA):
         training_iter: int = Field(1, ge=1)
         training_start_step: int | None = Field(None, ge=0)  # None: memory batch_size
 
-    def __init__(self, spec, memory, env):
-        super().__init__(spec, memory, env)
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
         # elementwise, so that PER's importance-sampling weights can weigh each transition
         self.loss_fn = net_util.get_loss_fn({**spec.agent.net.loss_spec, "reduction": "none"})
 

@@ -48,10 +48,10 @@ class PPO(ActorCritic):
         clip_vloss: bool = False
         clip_val_loss: bool = False  # the book's name for clip_vloss
 
-    def __init__(self, spec, memory, env):
+    def __init__(self, spec, memory, env, global_nets=None):
         if not isinstance(memory, OnPolicyBatchReplay) or isinstance(memory, OnPolicyReplay):
             raise LabError(f"{type(self).__name__} needs memory OnPolicyBatchReplay, got {type(memory).__name__}")
-        super().__init__(spec, memory, env)
+        super().__init__(spec, memory, env, global_nets)
         self.clip_eps = policy_util.Schedule(self.algorithm_spec.clip_eps_spec)
         self._set_rollout(self.algorithm_spec.time_horizon)
 

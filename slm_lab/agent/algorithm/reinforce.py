@@ -22,8 +22,8 @@ class Reinforce(Algorithm):
         center_return: bool = False
         entropy_coef_spec: ScheduleSpec | None = None
 
-    def __init__(self, spec, memory, env):
-        super().__init__(spec, memory, env)
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         out_dim = policy_util.get_pdparam_dim(a.action_pdtype, env.action_space)
         self.net = self.add_net("net", spec.agent.net, env.state_dim, out_dim)

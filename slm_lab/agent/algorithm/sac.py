@@ -66,8 +66,8 @@ class SoftActorCritic(Algorithm):
     # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
     discrete_entropy_ratio = 0.6
 
-    def __init__(self, spec, memory, env):
-        super().__init__(spec, memory, env)
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.is_discrete = env.is_discrete
         self.training_iter = a.training_iter or env.num_envs  # one gradient step per frame

@@ -15,6 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 import torch
+from pydantic import model_validator
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
@@ -29,8 +30,15 @@ class SARSA(Algorithm):
         action_pdtype: str = "Argmax"
         action_policy: str = "epsilon_greedy"
 
-    def __init__(self, spec, memory, env):
-        super().__init__(spec, memory, env)
+        @model_validator(mode="after")
+        def _check_explore_var(self):
+            if self.action_policy in ("epsilon_greedy", "boltzmann") and self.explore_var_spec is None:
+                raise ValueError(f"action_policy '{self.action_policy}' needs explore_var_spec "
+                                 f"(the {'epsilon' if self.action_policy == 'epsilon_greedy' else 'tau'} schedule)")
+            return self
+
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
         if not env.is_discrete:
             raise LabError(f"{type(self).__name__} needs a Discrete action space, got {env.action_space}")
         self.explore_var = policy_util.Schedule(self.algorithm_spec.explore_var_spec, default=float("nan"))

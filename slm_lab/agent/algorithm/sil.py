@@ -37,8 +37,8 @@ class SIL(ActorCritic):
         training_iter: int = Field(1, ge=1)
         training_batch_iter: int = Field(1, ge=1)
 
-    def __init__(self, spec, memory, env):
-        super().__init__(spec, memory, env)
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
         self.sil_replay = SILReplay(spec.agent.memory, self.algorithm_spec.gamma)
 
     def sample(self) -> dict[str, torch.Tensor]:

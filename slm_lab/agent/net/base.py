@@ -91,6 +91,14 @@ class Net(nn.Module):
         self.out_dim = out_dim
         self.clip_grad_val = net_spec.clip_grad_val
         self.device = net_util.get_device(net_spec.gpu)
+        self.global_net: nn.Module | None = None
+
+    def set_global_net(self, net: nn.Module) -> None:
+        """Hogwild "synced": train_step pushes gradients to `net` and pulls its weights back.
+
+        Set outside nn.Module's registry, so the global net's parameters are not this net's.
+        """
+        object.__setattr__(self, "global_net", net)
 
     def build_heads(self, d_in: int) -> nn.ModuleList:
         """One Linear head (with its out_layer_activation) per out_dim entry; sets multi_head."""
@@ -109,13 +117,14 @@ class Net(nn.Module):
         return outs if self.multi_head else outs[0]
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any, global_net: nn.Module | None = None) -> torch.Tensor:
+                   clock: Any) -> torch.Tensor:
         """One gradient step on `loss`; returns the total grad norm before clipping (a tensor).
 
-        With `global_net` (Hogwild, A3C: Mnih et al. 2016) `optim` must be the global net's
+        With a global net (Hogwild "synced", A3C: Mnih et al. 2016) `optim` is the global net's
         optimiser: this worker's gradients are handed to the global parameters, the
         optimiser steps them, and the worker pulls the updated weights back.
         """
+        global_net = self.global_net
         if global_net is not None and not _optimises(optim, global_net):
             raise LabError("train_step with global_net needs the global net's optimiser")
         self.zero_grad(set_to_none=True)

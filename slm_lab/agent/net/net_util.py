@@ -34,7 +34,8 @@ def _classes(module: Any, base: type) -> dict[str, type]:
             if isinstance(c, type) and issubclass(c, base) and c is not base and n[0] != "_"}
 
 
-# Hogwild's shared-state optimisers (A3C) run as their torch base class until Hogwild lands
+# the original lab's names for Adam/RMSprop with state shared by Hogwild workers; with
+# meta.distributed every optimiser's state is shared (slm_lab/agent/hogwild.py), so they are aliases
 OPTIMS = {**_classes(torch.optim, torch.optim.Optimizer),
           "GlobalAdam": torch.optim.Adam, "GlobalRMSprop": torch.optim.RMSprop}
 
@@ -50,19 +51,38 @@ class Lookahead(torch.optim.Optimizer):
         self.inner = OPTIMS[_resolve("optimizer", optimizer, OPTIMS)](params, **kwargs)
         super().__init__(self.inner.param_groups, self.inner.defaults)
         self.param_groups, self.state = self.inner.param_groups, self.inner.state
-        self.k, self.alpha, self.steps = k, alpha, 0
+        self.k, self.alpha = k, alpha
+        self.steps = torch.zeros((), dtype=torch.int64)  # a tensor, so Hogwild workers can share one count
         self.slow = [p.detach().clone() for g in self.param_groups for p in g["params"]]
 
     @torch.no_grad()
     def step(self, closure=None):
         loss = self.inner.step(closure)
         self.steps += 1
-        if self.steps % self.k == 0:
+        if int(self.steps) % self.k == 0:
             fast = [p for g in self.param_groups for p in g["params"]]
             for slow, p in zip(self.slow, fast):
                 slow.lerp_(p, self.alpha)
                 p.copy_(slow)
         return loss
+
+    def __getstate__(self) -> dict:
+        # torch.optim.Optimizer pickles only defaults, state and param_groups; Hogwild workers
+        # receive the optimiser pickled, so the inner optimiser and slow weights must travel too
+        return {**super().__getstate__(), "inner": self.inner, "k": self.k, "alpha": self.alpha,
+                "steps": self.steps, "slow": self.slow}
+
+    @torch.no_grad()
+    def share_memory(self) -> None:
+        """Hogwild: step count and slow weights in shared memory, restarted from the current weights.
+
+        With one shared count the slow weights sync every k steps of the global agent, not
+        every k steps of each worker.
+        """
+        self.steps.zero_().share_memory_()
+        fast = [p for g in self.param_groups for p in g["params"]]
+        for slow, p in zip(self.slow, fast):
+            slow.copy_(p).share_memory_()
 
 
 OPTIMS["Lookahead"] = Lookahead

@@ -70,3 +70,13 @@ def test_sarsa_learns_cartpole(tmp_path):
     # a random policy scores about 22; the mean over all 40 checkpoints, early ones included, was
     # 107 to 140 over seeds 0-4 (a robust measure, unlike the last checkpoint's return)
     assert metrics["total_reward_ma"] > 90, metrics
+
+
+def test_an_exploring_policy_without_its_schedule_is_a_spec_error():
+    from slm_lab.lib.error import LabError
+    from slm_lab.spec import load_spec_dict
+
+    spec = sarsa_spec(action_policy="boltzmann")
+    del spec["agent"]["algorithm"]["explore_var_spec"]
+    with pytest.raises(LabError, match="action_policy 'boltzmann' needs explore_var_spec"):
+        load_spec_dict(spec)

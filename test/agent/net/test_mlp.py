@@ -116,9 +116,11 @@ def test_train_step_hogwild_steps_global_and_pulls_back(clock):
     loss.backward(retain_graph=True)
     expected = [b - 0.1 * p.grad for b, p in zip(before, local.parameters())]
     sched = net_util.NoOpLRScheduler(global_optim)
-    local.train_step(loss, global_optim, sched, clock, global_net=global_net)
+    local.set_global_net(global_net)
+    assert len(list(local.parameters())) == len(before)  # the global net is not a submodule
+    local.train_step(loss, global_optim, sched, clock)
     for e, g, l in zip(expected, global_net.parameters(), local.parameters()):
         assert torch.allclose(g, e) and torch.equal(g, l)
     local_optim = torch.optim.SGD(local.parameters(), lr=0.1)
     with pytest.raises(LabError, match="global net's optimiser"):
-        local.train_step(loss, local_optim, sched, clock, global_net=global_net)
+        local.train_step(loss, local_optim, sched, clock)

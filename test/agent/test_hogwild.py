@@ -1,0 +1,145 @@
+import multiprocessing as mp
+import pickle
+
+import pytest
+import torch
+
+from slm_lab.agent.hogwild import GlobalNets, share_optim_state
+from slm_lab.agent.net import net_util
+from slm_lab.agent.net.mlp import MLPNet
+from slm_lab.env.clock import Clock
+from slm_lab.lib.error import LabError
+
+STEPS = 20
+
+
+def make_net(seed=0):
+    torch.manual_seed(seed)
+    return MLPNet(MLPNet.Spec(type="MLPNet", hid_layers=[8]), 3, 2)
+
+
+class _Algorithm:
+    """What GlobalNets.from_algorithm reads from an algorithm: its nets and optimisers."""
+
+    def __init__(self, optim="SGD", **kwargs):
+        self.nets = {"net": make_net()}
+        self.optims = {"net": net_util.get_optim(self.nets["net"], {"name": optim, "lr": 0.05, **kwargs})}
+
+
+def _worker(global_nets: GlobalNets, head: int, seed: int) -> None:
+    """One Hogwild worker: STEPS train_steps on a loss that only head `head` of the output feeds."""
+    torch.manual_seed(seed)
+    net, optim = global_nets.attach("net", make_net(seed))
+    clock = Clock(max_frame=1)
+    sched = net_util.NoOpLRScheduler(optim)
+    for _ in range(STEPS):
+        loss = net(torch.randn(16, 3))[:, head].pow(2).mean()
+        net.train_step(loss, optim, sched, clock)
+
+
+@pytest.mark.parametrize("mode", ["shared", "synced"])
+def test_two_hogwild_workers_update_one_shared_net(mode):
+    global_nets = GlobalNets.from_algorithm(_Algorithm(optim="Adam"), mode)
+    head = global_nets.nets["net"].heads[0]
+    before = head.weight.detach().clone()
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=_worker, args=(global_nets, h, 10 + h)) for h in (0, 1)]
+    for proc in procs:
+        proc.start()
+    for proc in procs:
+        proc.join(timeout=120)
+    assert [proc.exitcode for proc in procs] == [0, 0]  # both finished: no deadlock, no crash
+    assert not ctx.active_children()
+    moved = (head.weight.detach() - before).abs().sum(dim=1)
+    assert (moved > 1e-3).all()  # row 0 moved only through worker 0's steps, row 1 through worker 1's
+    steps = global_nets.optims["net"].state[head.weight]["step"]
+    assert 2 * STEPS * 0.5 <= float(steps) <= 2 * STEPS  # one shared count (races may lose a few ticks)
+
+
+def test_shared_optimiser_state_starts_fresh_and_lives_in_shared_memory():
+    algorithm = _Algorithm(optim="Adam", weight_decay=0.1)
+    net, optim = algorithm.nets["net"], algorithm.optims["net"]
+    reference = make_net()
+    ref_optim = torch.optim.Adam(reference.parameters(), lr=0.05, weight_decay=0.1)
+    weights = [p.detach().clone() for p in net.parameters()]
+    share_optim_state(optim)
+    assert all(torch.equal(w, p) for w, p in zip(weights, net.parameters()))
+    for p in net.parameters():
+        state = optim.state[p]
+        assert float(state["step"]) == 0 and not state["exp_avg"].any() and not state["exp_avg_sq"].any()
+        assert state["exp_avg"].is_shared() and state["step"].is_shared()
+    assert optim.param_groups[0]["weight_decay"] == 0.1
+    x = torch.randn(5, 3)
+    for n, o in ((net, optim), (reference, ref_optim)):  # the first real step is Adam's first step
+        o.zero_grad()
+        n(x).pow(2).mean().backward()
+        o.step()
+    assert all(torch.allclose(a, b) for a, b in zip(net.parameters(), reference.parameters()))
+
+
+def test_an_optimiser_whose_fresh_state_is_not_zero_cannot_be_shared():
+    with pytest.raises(LabError, match="NAdam cannot be shared"):
+        share_optim_state(_Algorithm(optim="NAdam").optims["net"])
+
+
+def test_lookahead_travels_to_a_worker_with_its_inner_optimiser_and_slow_weights():
+    algorithm = _Algorithm(optim="Lookahead", optimizer="RAdam", k=2)
+    global_nets = GlobalNets.from_algorithm(algorithm, "shared")
+    copy = pickle.loads(pickle.dumps(global_nets))
+    optim = copy.optims["net"]
+    assert global_nets.optims["net"].steps.is_shared() and global_nets.optims["net"].slow[0].is_shared()
+    assert int(optim.steps) == 0 and len(optim.slow) == len(list(copy.nets["net"].parameters()))
+    assert optim.inner.param_groups is optim.param_groups
+    assert optim.param_groups[0]["params"][0] is next(copy.nets["net"].parameters())
+
+
+def test_synced_worker_starts_from_the_global_weights_and_keeps_its_own_parameters():
+    global_nets = GlobalNets.from_algorithm(_Algorithm(), "synced")
+    local, optim = global_nets.attach("net", make_net(seed=3))
+    assert local.global_net is global_nets.nets["net"]
+    assert all(torch.equal(a, b) for a, b in zip(local.parameters(), global_nets.nets["net"].parameters()))
+    assert all(a is not b for a, b in zip(local.parameters(), global_nets.nets["net"].parameters()))
+    assert optim is global_nets.optims["net"]
+
+
+def _algorithm_worker(spec_dict, global_nets):
+    """A worker agent built on global nets, as a Hogwild session builds it."""
+    from slm_lab.agent.agent import Agent
+    from slm_lab.env import make_env
+    from slm_lab.spec import load_spec_dict
+
+    spec = load_spec_dict(spec_dict)
+    return Agent(spec, make_env(spec.env, 1), global_nets)
+
+
+@pytest.mark.parametrize("mode", ["shared", "synced"])
+@pytest.mark.parametrize("algorithm, memory, net", [
+    ({"name": "SoftActorCritic", "action_pdtype": "Categorical", "training_start_step": 0},
+     {"name": "Replay", "batch_size": 8, "max_size": 100},
+     {"type": "MLPNet", "hid_layers": [8], "update_type": "polyak", "polyak_coef": 0.01}),
+    ({"name": "DQN", "action_policy": "boltzmann", "training_start_step": 0,
+      "explore_var_spec": {"name": "linear_decay", "start_val": 5.0, "end_val": 0.5, "start_step": 0, "end_step": 100}},
+     {"name": "Replay", "batch_size": 8, "max_size": 100}, {"type": "MLPNet", "hid_layers": [8]}),
+])
+def test_a_worker_algorithm_trains_the_global_nets_and_its_targets_start_from_them(mode, algorithm, memory, net):
+    from test.agent.algorithm.learning import cartpole_spec, make_agent
+
+    spec_dict = cartpole_spec(algorithm, {**net, "optim_spec": {"name": "Adam", "lr": 0.01}}, memory,
+                              max_frame=200, num_envs=2)
+    global_nets = GlobalNets.from_algorithm(make_agent(spec_dict, seed=0).algorithm, mode)
+    before = {k: [p.detach().clone() for p in n.parameters()] for k, n in global_nets.nets.items()}
+    worker = _algorithm_worker(spec_dict, global_nets)
+    alg = worker.algorithm
+    for name, target in [("net", "target_net"), ("q1_net", "target_q1_net"), ("q2_net", "target_q2_net")]:
+        if hasattr(alg, target):  # a target net is a copy of the global net, not of a local init
+            assert all(torch.equal(a, b) for a, b in zip(getattr(alg, target).parameters(), before[name]))
+    env = alg.env
+    state = env.reset()
+    for _ in range(20):
+        action = worker.act(state)
+        next_state, reward, terminated, truncated, info = env.step(action)
+        worker.update(state, action, reward, info["final_obs"], terminated, truncated)
+        state = next_state
+    for name, net in global_nets.nets.items():
+        assert any(not torch.equal(a, b) for a, b in zip(net.parameters(), before[name])), name
+        assert (alg.nets[name] is net) == (mode == "shared")
