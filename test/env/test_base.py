@@ -239,6 +239,8 @@ def test_vector_frame_stack_shapes():
     assert stacked.state_dim == (4, 4) and stacked.reset().shape == (1, 4, 4)
     concat = _env("CartPole-v1", frame_op="concat", frame_op_len=3)
     assert concat.reset().shape == (1, 12) and concat.reset().dtype == np.float32
+    # the stack depth a replay memory needs to store each frame once
+    assert stacked.frame_op_len == 4 and concat.frame_op_len == 3 and _env("CartPole-v1").frame_op_len is None
 
 
 def test_atari_ids_construct_preprocessed_uint8():
@@ -247,6 +249,7 @@ def test_atari_ids_construct_preprocessed_uint8():
         env = _env(name, num_envs=2)
         state = env.reset()
         assert state.shape == (2, 4, 84, 84) and state.dtype == np.uint8 and env.action_dim == 6
+        assert env.frame_op_len == 4
         next_state, _, _, _, info = env.step(np.zeros(2, dtype=np.int64))
         assert next_state.dtype == np.uint8 and info["final_obs"].dtype == np.uint8
         env.close()

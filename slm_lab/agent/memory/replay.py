@@ -7,6 +7,11 @@ info["final_obs"] — and only those rows are written into `final_states`. That 
 np.zeros, whose pages the OS maps lazily, so for image states only the done rows cost memory.
 The successor of the newest row is kept in `latest_next` until the next step arrives.
 
+Frame-stacked states (the env's FrameStack, e.g. Atari's 4 × 84 × 84 uint8) are stored frame
+once (frames.py): each frame once, not k times plus final stacks, the stacks rebuilt at sampling
+time, bit-identical. That is the default wherever the env says it stacks frames
+(`env.frame_op_len`) and does not normalise states; `frame_once: false` turns it off.
+
 Training is due (`ready`) when the count of stored transitions passes a multiple of the
 algorithm's `training_frequency` and exceeds `training_start_step` (default: batch_size), as in
 the original lab, which counted transitions, so a vector step adds num_envs of them.
@@ -21,6 +26,11 @@ import torch
 from pydantic import Field, field_validator
 
 from slm_lab.agent.memory.base import Memory, MemorySpec
+from slm_lab.agent.memory.frames import FrameStore
+from slm_lab.lib.error import LabError
+from slm_lab.lib.logger import get_logger
+
+logger = get_logger(__name__)
 
 COUNTERS = ("head", "size", "seen_size", "last_sample_seen")
 STATE_DTYPES = {"float32": np.float32, "float16": np.float16, "uint8": np.uint8}
@@ -36,6 +46,8 @@ class Replay(Memory):
         use_cer: bool = False
         # None: uint8 for uint8 observations (images), else float32
         state_dtype: Literal["float32", "float16", "uint8"] | None = None
+        # None: frame once where the env stacks frames (env.frame_op_len) unnormalised
+        frame_once: bool | None = None
 
         @field_validator("max_size", mode="before")
         @classmethod
@@ -54,7 +66,9 @@ class Replay(Memory):
         start = getattr(algorithm_spec, "training_start_step", None)
         self.training_start_step = self.batch_size if start is None else start
         self.state_dtype = self._state_dtype(memory_spec.state_dtype, env)
+        self.frame_op_len = self._frame_op_len(memory_spec.frame_once, env)  # None: whole states
         self.buffers: dict[str, np.ndarray] | None = None  # made on the first update
+        self.frame_store: FrameStore | None = None  # states, in frame-once layout
         self.head = 0  # next time row to write
         self.size = 0  # filled time rows
         self.seen_size = 0  # transitions seen since the start
@@ -68,31 +82,53 @@ class Replay(Memory):
             return STATE_DTYPES[name]
         return np.uint8 if getattr(env.observation_space, "dtype", None) == np.uint8 else np.float32
 
+    @staticmethod
+    def _frame_op_len(frame_once: bool | None, env) -> int | None:
+        """k where states are k-frame stacks to store frame once, else None."""
+        k = getattr(env, "frame_op_len", None)
+        shape = getattr(env.observation_space, "shape", None) or ()
+        normalized = getattr(env, "obs_norm", None) is not None
+        possible = k is not None and k >= 2 and len(shape) >= 1 and shape[0] % k == 0 and not normalized
+        if frame_once and not possible:
+            raise LabError(f"memory frame_once: true needs an env that stacks frames (frame_op_len ≥ 2, "
+                           f"got {k}) without normalize_state (got {normalized})")
+        return k if possible and frame_once is not False else None
+
     def _allocate(self, state: np.ndarray, action: np.ndarray) -> dict[str, np.ndarray]:
         n, e, obs = self.rows, self.num_envs, state.shape[1:]
         action_dtype = np.int64 if np.issubdtype(action.dtype, np.integer) else np.float32
+        buffers = {"actions": np.zeros((n, e, *action.shape[1:]), action_dtype),
+                   "rewards": np.zeros((n, e), np.float32),
+                   "terminateds": np.zeros((n, e), bool), "truncateds": np.zeros((n, e), bool)}
+        if self.frame_op_len:
+            self.frame_store = FrameStore(n, e, self.frame_op_len, obs, self.state_dtype)
+            per = (self.frame_store.nbytes + sum(b.nbytes for b in buffers.values())) / self.max_size
+            logger.info(f"{type(self).__name__}: {self.frame_op_len}-frame stacks stored frame once, "
+                        f"{per:.0f} bytes a transition ({self.max_size} transitions)")
+            return buffers
         return {"states": np.zeros((n, e, *obs), self.state_dtype),
-                "final_states": np.zeros((n, e, *obs), self.state_dtype),
-                "actions": np.zeros((n, e, *action.shape[1:]), action_dtype),
-                "rewards": np.zeros((n, e), np.float32),
-                "terminateds": np.zeros((n, e), bool), "truncateds": np.zeros((n, e), bool)}
+                "final_states": np.zeros((n, e, *obs), self.state_dtype), **buffers}
 
     def update(self, state, action, reward, next_state, terminated, truncated) -> None:
         """Store one vector step: O(num_envs) copies, plus the final observations of done envs."""
         action = np.asarray(action)
         if self.buffers is None:
             self.buffers = self._allocate(state, action)
-            self.latest_next = np.zeros_like(self.buffers["states"][0])
+            if self.frame_store is None:
+                self.latest_next = np.zeros_like(self.buffers["states"][0])
         b, t = self.buffers, self.head
-        b["states"][t] = state
+        done = terminated | truncated
+        if self.frame_store is not None:
+            self.frame_store.write(state, next_state, done)
+        else:
+            b["states"][t] = state
+            if done.any():
+                b["final_states"][t, done] = next_state[done]
+            self.latest_next[:] = next_state
         b["actions"][t] = action.reshape(b["actions"].shape[1:])
         b["rewards"][t] = reward
         b["terminateds"][t] = terminated
         b["truncateds"][t] = truncated
-        done = terminated | truncated
-        if done.any():
-            b["final_states"][t, done] = next_state[done]
-        self.latest_next[:] = next_state
         self.head = (t + 1) % self.rows
         self.size = min(self.size + 1, self.rows)
         self._count(self.num_envs)
@@ -109,22 +145,40 @@ class Replay(Memory):
 
     @property
     def nbytes(self) -> int:
-        return 0 if self.buffers is None else sum(b.nbytes for b in self.buffers.values())
+        if self.buffers is None:
+            return 0
+        store = self.frame_store.nbytes if self.frame_store is not None else self.latest_next.nbytes
+        return store + sum(b.nbytes for b in self.buffers.values())
 
     def state_dict(self) -> dict:
         """Counters and buffers (as tensors, so a checkpoint loads with weights_only)."""
         counters = {k: getattr(self, k) for k in COUNTERS}
+        layout = "frames" if self.frame_op_len else "states"
         if self.buffers is None:
-            return {"counters": counters, "buffers": None}
-        arrays = {**self.buffers, "latest_next": self.latest_next}
-        return {"counters": counters, "buffers": {k: torch.from_numpy(v) for k, v in arrays.items()}}
+            return {"counters": counters, "layout": layout, "buffers": None}
+        if self.frame_store is not None:
+            arrays, frames = self.buffers, self.frame_store.state_dict()
+        else:
+            arrays, frames = {**self.buffers, "latest_next": self.latest_next}, None
+        return {"counters": counters, "layout": layout, "frames": frames,
+                "buffers": {k: torch.from_numpy(v) for k, v in arrays.items()}}
 
     def load_state_dict(self, state: dict) -> None:
+        layout = "frames" if self.frame_op_len else "states"
+        if state.get("layout", "states") != layout:
+            raise LabError(f"the saved replay memory stores {state.get('layout', 'states')}, this one {layout} "
+                           "(memory frame_once): resume with the spec the checkpoint was made with")
         for k, v in state["counters"].items():
             setattr(self, k, v)
         if state["buffers"] is not None:
             self.buffers = {k: v.numpy() for k, v in state["buffers"].items()}
-            self.latest_next = self.buffers.pop("latest_next")
+            if layout == "frames":
+                frames = state["frames"]
+                self.frame_store = FrameStore(self.rows, self.num_envs, self.frame_op_len,
+                                              tuple(frames["obs_shape"]), self.state_dtype)
+                self.frame_store.load_state_dict(frames)
+            else:
+                self.latest_next = self.buffers.pop("latest_next")
 
     def sample_idxs(self, batch_size: int) -> np.ndarray:
         """Uniform flat indices (time row * num_envs + env) over the filled rows."""
@@ -151,14 +205,20 @@ class Replay(Memory):
         b = self.buffers
         t, e = np.divmod(idxs, self.num_envs)
         terminated, truncated = b["terminateds"][t, e], b["truncateds"][t, e]
-        next_states = b["states"][(t + 1) % self.rows, e]
-        newest = t == (self.head - 1) % self.rows
-        next_states[newest] = self.latest_next[e[newest]]
         done = terminated | truncated
-        next_states[done] = b["final_states"][t[done], e[done]]
-        return {"states": torch.from_numpy(b["states"][t, e].astype(np.float32, copy=False)),
+        if self.frame_store is not None:
+            states, next_states = self.frame_store.gather(t, e)
+        else:
+            states = b["states"][t, e]
+            next_states = b["states"][(t + 1) % self.rows, e]
+            newest = t == (self.head - 1) % self.rows
+            next_states[newest] = self.latest_next[e[newest]]
+            next_states[done] = b["final_states"][t[done], e[done]]
+        # torch's float() (not numpy's astype) for uint8 images: its allocator reuses freed pages,
+        # where two fresh 3.6 MB numpy arrays fault theirs in every batch (3x slower for Atari)
+        return {"states": torch.from_numpy(states).float(),
                 "actions": torch.from_numpy(b["actions"][t, e]),
                 "rewards": torch.from_numpy(b["rewards"][t, e]),
-                "next_states": torch.from_numpy(next_states.astype(np.float32, copy=False)),
+                "next_states": torch.from_numpy(next_states).float(),
                 "terminateds": torch.from_numpy(terminated), "truncateds": torch.from_numpy(truncated),
                 "dones": torch.from_numpy(done)}
