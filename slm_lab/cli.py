@@ -22,18 +22,25 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run SPEC_FILE SPEC_NAME train@latest       # resume the newest run of SPEC_NAME\n\n"
     "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME search [--ray-address HOST:PORT]   # Ray Tune experiment\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME dev --set env.max_frame=2000   # a quick check of a spec\n\n"
     "  slm-lab plot data/RUN_A data/RUN_B --out compare.png   # overlay trial curves\n\n"
-    "  slm-lab retro data/RUN                 # regenerate a run folder's metrics and graphs"))
+    "  slm-lab retro data/RUN                 # regenerate a run folder's metrics and graphs\n\n"
+    "  slm-lab benchmark                      # finished train runs under data/ → docs/BENCHMARKS.md"))
 
 
 @app.command(help=(
-    "Run SPEC_NAME from SPEC_FILE in MODE. No arguments: the demo.\n\n"
+    "Run SPEC_NAME from SPEC_FILE in MODE (default train). No arguments: the demo.\n\n"
+    "Modes: dev | train | search | train@{run_dir|latest} | enjoy@{session_spec_file} | "
+    "eval@{session_spec_file} (see MODE below).\n\n"
     "Examples:\n\n"
     "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
     "  python run_lab.py benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
     "  slm-lab run my_spec.yaml my_spec train --set env=CartPole-v1\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME train --set env.max_frame=20000 --set meta.max_session=1\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME search --ray-address HEAD_IP:6379\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train@latest\n\n"
-    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --episodes 3 --record"))
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --episodes 3 --record\n\n"
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME eval@NAME_t0_s0 --episodes 10"))
 def run(
     spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
     spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
@@ -42,7 +49,9 @@ def run(
         "on Ray Tune), train@{run_dir|latest} (resume, "
         "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint), "
         "eval@{session_spec_file} (score the best checkpoint over --episodes)")),
-    sets: list[str] = typer.Option([], "--set", "-s", help="fill a ${var} in the spec: --set var=value (repeatable)"),
+    sets: list[str] = typer.Option([], "--set", "-s", help=(
+        "--set var=value fills ${var} in the spec; a dotted key sets that spec key, e.g. "
+        "--set env.max_frame=20000 --set meta.max_session=1 (repeatable)")),
     episodes: int = typer.Option(5, help="enjoy@ / eval@: episodes to play"),
     record: bool = typer.Option(False, "--record", help="enjoy@: write an MP4 video beside the session spec"),
     ray_address: str = typer.Option(None, "--ray-address", envvar="RAY_ADDRESS", help=(
@@ -77,6 +86,22 @@ def retro(run_dir: str = typer.Argument(..., help="a run folder under data/")) -
 
     summary = retro_analyse(run_dir)
     typer.echo(f"{summary['spec_name']}: {len(summary['trials'])} trial(s) analysed in {run_dir}")
+
+
+@app.command(help=(
+    "The benchmark almanac: the newest full train run of each spec under DATA_DIRS (default data/) "
+    "→ a Markdown page with a table per env family (classic control, Box2D, MuJoCo, Atari) and "
+    "the trial graphs copied beside it. Dev and search runs, runs with --set key.path overrides "
+    "and unfinished runs are left out."))
+def benchmark(
+    data_dirs: list[str] = typer.Argument(None, help="folders of run folders (default: data)"),
+    out: str = typer.Option("docs/BENCHMARKS.md", "--out", "-o", help="Markdown page to write"),
+    graph_dir: str = typer.Option(None, "--graph-dir", help="where the trial graphs go (default: benchmarks/ beside --out)"),
+) -> None:
+    from slm_lab.experiment.benchmark import benchmark as run_benchmark
+
+    rows = run_benchmark(data_dirs or ["data"], out, graph_dir)
+    typer.echo(f"{len(rows)} spec(s) → {out}")
 
 
 @app.command("random-baseline", help="Measure random-policy returns of envs into the lab's baseline table.")

@@ -172,3 +172,26 @@ def test_value_based_algorithm_on_continuous_actions(algorithm, tmp_path):
     result = run_cli(write(tmp_path, "s.json", json.dumps({"s": spec})), "s", "train", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr.split("slm-lab: error")[-1]
     assert "needs a Discrete action space" in result.stderr
+
+
+def test_run_help_lists_every_mode_and_option():
+    from typer.testing import CliRunner
+
+    from slm_lab.cli import app
+
+    result = CliRunner().invoke(app, ["run", "--help"], env={"COLUMNS": "200"}, terminal_width=200)
+    assert result.exit_code == 0, result.output
+    for mode in ("dev", "train", "search", "train@{run_dir|latest}", "enjoy@{session_spec_file}",
+                 "eval@{session_spec_file}"):
+        assert mode in result.output, mode
+    for option in ("--set", "--episodes", "--record", "--ray-address", "env.max_frame"):
+        assert option in result.output, option
+
+
+def test_benchmark_is_a_command():
+    from typer.testing import CliRunner
+
+    from slm_lab.cli import app
+
+    result = CliRunner().invoke(app, ["benchmark", "--help"], env={"COLUMNS": "200"}, terminal_width=200)
+    assert result.exit_code == 0 and "--out" in result.output and "BENCHMARKS.md" in result.output

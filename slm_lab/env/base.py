@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
+import sys
 import warnings
+from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
@@ -44,21 +47,22 @@ def _ensure_registered(name: str) -> None:
     gym.register_envs(ale_py)
 
 
-def _check_spec(env_spec: EnvSpec) -> None:
-    """Fails early, with the env name, on an unknown id or preprocessing keys that do not fit it."""
-    if _is_class_path(env_spec.name):
-        _env_class(env_spec.name)
-    else:
-        _ensure_registered(env_spec.name)
-        if env_spec.name not in gym.registry:
-            hint = did_you_mean(env_spec.name, gym.registry.keys())
+def _check_spec(env_spec: EnvSpec) -> str | None:
+    """Fails early, with the env name, on an unknown id or preprocessing keys that do not fit it;
+    returns the gymnasium id the name resolves to (None for an env class)."""
+    env_class, env_id = resolve_env(env_spec.name)
+    if env_class is None:
+        _ensure_registered(env_id)
+        if env_id not in gym.registry:
+            hint = did_you_mean(env_id, gym.registry.keys())
             raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
-    if wrappers.is_atari(env_spec.name):
-        return
+    if env_id is not None and wrappers.is_atari(env_id):
+        return env_id
     if env_spec.life_loss_info:
         raise LabError(f"env '{env_spec.name}': life_loss_info needs an Atari (ALE) env")
     if env_spec.frame_op is not None and env_spec.frame_op_len is None:
         raise LabError(f"env '{env_spec.name}': frame_op '{env_spec.frame_op}' needs frame_op_len")
+    return env_id
 
 
 def make_single_env(env_spec: EnvSpec, render_mode: str | None = None, training: bool = True) -> gym.Env:
@@ -69,14 +73,15 @@ def make_single_env(env_spec: EnvSpec, render_mode: str | None = None, training:
     kwargs: dict[str, Any] = {"render_mode": render_mode} if render_mode else {}
     if env_spec.repeat_action_probability is not None:
         kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
-    if _is_class_path(env_spec.name):
-        env = _env_class(env_spec.name)(**kwargs)
+    env_class, env_id = resolve_env(env_spec.name)
+    if env_class is not None:
+        env = env_class(**kwargs)
         return _stack_frames(gym.wrappers.TimeLimit(env, env_spec.max_t) if env_spec.max_t else env, env_spec)
-    _ensure_registered(env_spec.name)
-    if wrappers.is_atari(env_spec.name):
-        return _make_atari(env_spec, kwargs, training)
+    _ensure_registered(env_id)
+    if wrappers.is_atari(env_id):
+        return _make_atari(env_spec.model_copy(update={"name": env_id}), kwargs, training)
     # max_episode_steps replaces the id's registered TimeLimit rather than stacking a second one
-    return _stack_frames(gym.make(env_spec.name, max_episode_steps=env_spec.max_t, **kwargs), env_spec)
+    return _stack_frames(gym.make(env_id, max_episode_steps=env_spec.max_t, **kwargs), env_spec)
 
 
 def _make_atari(env_spec: EnvSpec, kwargs: dict[str, Any], training: bool) -> gym.Env:
@@ -104,16 +109,46 @@ def _is_class_path(name: str) -> bool:
     return ":" in name
 
 
-def _env_class(name: str) -> type[gym.Env]:
-    """The class a `package.module:ClassName` env name points to (a user's own env)."""
-    module_name, _, class_name = name.partition(":")
+def import_env_module(module_name: str, name: str) -> ModuleType:
+    """Import the module a `module:...` env name names, from the working directory too.
+
+    The `slm-lab` console script does not put the working directory on sys.path (`python
+    run_lab.py` and `python -m` do), so it is appended here: `examples.corridor:Corridor-v0` works
+    from the repo root in every entry point, in spawned session processes (which inherit the
+    working directory) and in Ray workers (which the search changes to the driver's folder).
+    """
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.append(cwd)
     try:
-        env_class = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as err:
-        raise LabError(f"env '{name}': cannot import {class_name} from {module_name} ({err})") from err
+        return importlib.import_module(module_name)
+    except ImportError as err:
+        raise LabError(f"env '{name}': cannot import module {module_name} ({err}); the working "
+                       f"directory is {cwd}") from err
+
+
+def resolve_env(name: str) -> tuple[type[gym.Env] | None, str | None]:
+    """(env class, None) or (None, gymnasium id) of an env name.
+
+    - `CartPole-v1`: a registered gymnasium id;
+    - `package.module:ClassName`: a gymnasium.Env subclass, constructed directly;
+    - `package.module:EnvId-v0` (gymnasium's own form): the module is imported first, so that
+      the `gymnasium.register` calls it makes run, then the id it registered is made.
+    """
+    if not _is_class_path(name):
+        return None, name
+    module_name, _, attr = name.partition(":")
+    module = import_env_module(module_name, name)
+    env_class = getattr(module, attr, None)
+    if env_class is None:
+        if attr in gym.registry:
+            return None, attr
+        hint = did_you_mean(attr, [*gym.registry.keys(), *dir(module)])
+        raise LabError(f"env '{name}': {module_name} has no gymnasium.Env class {attr} and registers "
+                       f"no env id {attr}{hint}")
     if not (isinstance(env_class, type) and issubclass(env_class, gym.Env)):
-        raise LabError(f"env '{name}': {class_name} is not a gymnasium.Env subclass")
-    return env_class
+        raise LabError(f"env '{name}': {attr} is not a gymnasium.Env subclass")
+    return env_class, None
 
 
 def _action_info(space: gym.Space, name: str) -> tuple[bool, int]:
@@ -130,11 +165,11 @@ class Env:
 
     def __init__(self, env_spec: EnvSpec, seed: int | None = None, render_mode: str | None = None,
                  training: bool = True):
-        _check_spec(env_spec)
+        env_id = _check_spec(env_spec)
         self.name = env_spec.name
         self.training = training
         # Atari episodes (lives, in training) are not games: scores come from wrappers.GameReturn
-        self.is_atari = wrappers.is_atari(self.name)
+        self.is_atari = env_id is not None and wrappers.is_atari(env_id)
         self.num_envs = env_spec.num_envs
         self.max_frame = env_spec.max_frame
         self.max_t = env_spec.max_t
@@ -148,6 +183,10 @@ class Env:
         self.action_space = self.u_env.single_action_space
         self.is_discrete, self.action_dim = _action_info(self.action_space, self.name)
         self.state_dim: tuple[int, ...] = self.observation_space.shape
+        # k when each observation is a FrameStack of the last k frames (oldest first), else None:
+        # a replay memory then stores each frame once (memory/frames.py)
+        top = self.u_env.envs[0]
+        self.frame_op_len: int | None = top.k if isinstance(top, wrappers.FrameStack) else None
         # uint8 images stay uint8 end to end (4x less memory; a ConvNet with normalize scales them)
         self.is_image = self.observation_space.dtype == np.uint8 and len(self.state_dim) >= 2
         self.clock = Clock(self.max_frame, self.num_envs)

@@ -45,12 +45,15 @@ def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | No
 
 
 def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bool = False) -> dict:
-    logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
-    if not resume:
-        run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
-    log.info(f"{mode} {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, "
-             f"{spec.meta.max_session} session(s), {spec.env.max_frame} frames) → {run_dir.root}")
-    metrics = Trial(spec, run_dir, resume=resume).run()
+    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    try:  # removed after the run, so that a later run in this process does not log into this one
+        if not resume:
+            run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
+        log.info(f"{mode} {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, "
+                 f"{spec.meta.max_session} session(s), {spec.env.max_frame} frames) → {run_dir.root}")
+        metrics = Trial(spec, run_dir, resume=resume).run()
+    finally:
+        logger.remove_handler(handler)
     _report(spec, run_dir, metrics)
     return metrics
 
@@ -58,11 +61,14 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
 def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | None):
     from slm_lab.experiment.search import Experiment
 
-    logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
-    run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
-    log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
-             f"searched key(s), max_trial {spec.meta.max_trial}) → {run_dir.root}")
-    df = Experiment(spec, run_dir, ray_address).run()
+    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    try:
+        run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
+        log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
+                 f"searched key(s), max_trial {spec.meta.max_trial}) → {run_dir.root}")
+        df = Experiment(spec, run_dir, ray_address).run()
+    finally:
+        logger.remove_handler(handler)
     cols = ["trial", *df.columns[1:df.columns.get_loc("status")], "status", "strength", "total_reward_ma"]
     print(f"\n{spec.name} search done, strongest first:\n{df[cols].to_string(index=False)}\n"
           f"  experiment dataframe: {run_dir.path('info', spec.name + '_experiment_df.csv')}\n"

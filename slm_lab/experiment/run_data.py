@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import os
+import platform
 from pathlib import Path
 
 from slm_lab.lib import util
@@ -44,11 +46,50 @@ class RunDir:
     def write_spec(self, spec_name: str, spec_dict: dict, prename: str, **record) -> Path:
         """`{prename}_spec.json`: a spec file that runs as it is (`slm-lab run FILE NAME`).
 
-        The `_run` entry records the git SHA, package versions and what `record` adds (seeds);
-        spec files skip top-level names that start with '_'.
+        The `_run` entry records the git SHA, package versions, the machine (`machine_info`) and
+        what `record` adds (the lab mode, `--set` pairs, seeds); spec files skip top-level names
+        that start with '_'.
         """
         run = {"git_sha": util.get_git_sha(), "versions": util.package_versions(),
-               "pid": os.getpid(), **record}
+               "machine": machine_info(), "pid": os.getpid(), **record}
         path = self.path("", f"{prename}_spec.json")
         util.atomic_write_json(path, {"_run": run, spec_name: spec_dict})
         return path
+
+
+@functools.cache
+def machine_info() -> dict:
+    """The machine a run ran on, for the benchmark almanac: CPU model, logical cores, OS, GPUs.
+
+    GPUs are read from the NVIDIA driver's /proc files, not through torch.cuda, so that recording
+    them creates no CUDA context in the lab's main process.
+    """
+    info = {"cpu": _cpu_model(), "cores": os.cpu_count(), "os": f"{platform.system()} {platform.release()}",
+            "arch": platform.machine()}
+    gpus = _nvidia_gpus()
+    if gpus:
+        info["gpus"] = gpus
+    return info
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def _nvidia_gpus() -> list[str]:
+    models = []
+    for info in sorted(Path("/proc/driver/nvidia/gpus").glob("*/information")):
+        try:
+            for line in info.read_text(encoding="utf-8").splitlines():
+                if line.startswith("Model:"):
+                    models.append(line.partition(":")[2].strip())
+        except OSError:
+            continue
+    return models

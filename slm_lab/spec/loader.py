@@ -14,9 +14,13 @@ SPEC_DIR = Path(__file__).resolve().parent
 
 
 def resolve_spec_path(spec_file: str | Path) -> Path:
-    """The spec file as an absolute path: as given, relative to the cwd, or to `slm_lab/spec/`."""
+    """The spec file as an absolute path: as given, relative to the cwd, to `slm_lab/spec/`, or
+    (for the book's `slm_lab/spec/benchmark/...` paths run outside the repo root) to the folder
+    that holds the `slm_lab` package."""
     path = Path(spec_file).expanduser()
     candidates = [path] if path.is_absolute() else [Path.cwd() / path, SPEC_DIR / path]
+    if not path.is_absolute() and path.parts[:2] == ("slm_lab", "spec"):
+        candidates.append(SPEC_DIR.parents[1] / path)
     for candidate in candidates:
         if candidate.is_file():
             return candidate.resolve()

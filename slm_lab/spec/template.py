@@ -94,3 +94,33 @@ def expand_spec_params(raw_spec: dict) -> list[dict]:
         _check_filled(filled, spec_params)
         specs.append(filled)
     return specs
+
+
+def split_sets(sets: dict[str, str] | None) -> tuple[dict[str, str], dict[str, str]]:
+    """`--set` pairs → (`${var}` fills, dotted-path overrides): a key with a dot, like
+    `env.max_frame`, sets that key of the canonical spec; any other key fills `${key}`."""
+    sets = sets or {}
+    variables = {k: v for k, v in sets.items() if "." not in k}
+    overrides = {k: v for k, v in sets.items() if "." in k}
+    return variables, overrides
+
+
+def apply_overrides(spec: dict, overrides: dict[str, str]) -> dict:
+    """A copy of a canonical spec dict with each dotted path set to its typed `--set` value,
+    e.g. {"env.max_frame": "500", "meta.max_session": "1"}; validation then checks the keys."""
+    spec = copy.deepcopy(spec)
+    for path, text in overrides.items():
+        parts = path.split(".")
+        if not all(parts):
+            raise SpecError(f"--set {path}=...: expected a dotted key path like env.max_frame", key_path=path)
+        node = spec
+        for i, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            elif not isinstance(child, dict):
+                raise SpecError(f"--set {path}=...: '{'.'.join(parts[:i + 1])}' is {child!r}, not a section",
+                                key_path=path)
+            node = child
+        node[parts[-1]] = parse_set_value(text)
+    return spec

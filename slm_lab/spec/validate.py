@@ -20,7 +20,7 @@ from slm_lab.spec.env_ids import map_spec_env_ids
 from slm_lab.spec.loader import read_spec_file, resolve_spec_path, select_spec
 from slm_lab.spec.normalize import normalize_spec
 from slm_lab.spec.sections import EnvSpec, MetaSpec
-from slm_lab.spec.template import fill_templates
+from slm_lab.spec.template import apply_overrides, fill_templates, split_sets
 
 # kind → (registry module, registry, planned names, the key naming the class)
 _COMPONENTS = {
@@ -294,11 +294,17 @@ def _spec_context(file: str, spec_name: str) -> Iterator[None]:
 
 
 def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> Spec:
-    """Resolve, read, select, template, normalise, map the env id and validate one spec."""
+    """Resolve, read, select, template, normalise, map the env id and validate one spec.
+
+    `sets` (CLI `--set k=v`): a plain key fills `${k}`; a dotted key (`env.max_frame`) overrides
+    that key of the canonical spec, in either generation's file.
+    """
     path = resolve_spec_path(spec_file)
     file = str(path)
     raw = select_spec(read_spec_file(path), spec_name, file)
+    variables, overrides = split_sets(sets)
     with _spec_context(file, spec_name):
-        canonical = map_spec_env_ids(normalize_spec(fill_templates(raw, sets), spec_name))
+        canonical = normalize_spec(fill_templates(raw, variables), spec_name)
+        canonical = map_spec_env_ids(apply_overrides(canonical, overrides))
         canonical["spec_file"] = file
         return load_spec_dict(canonical)

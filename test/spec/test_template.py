@@ -61,3 +61,44 @@ def test_expand_without_spec_params_gives_itself():
 def test_expand_bad_spec_params_is_error():
     with pytest.raises(SpecError, match="non-empty list"):
         expand_spec_params({"spec_params": {"env": "A-v0"}})
+
+
+def test_split_sets_vars_and_dotted_overrides():
+    from slm_lab.spec.template import split_sets
+
+    assert split_sets({"env": "CartPole-v1", "env.max_frame": "500"}) == (
+        {"env": "CartPole-v1"}, {"env.max_frame": "500"})
+    assert split_sets(None) == ({}, {})
+
+
+def test_apply_overrides_sets_typed_values_along_paths():
+    from slm_lab.spec.template import apply_overrides
+
+    spec = {"env": {"name": "CartPole-v1", "max_frame": 100000}, "agent": {"net": {"lr_scheduler_spec": None}}}
+    out = apply_overrides(spec, {"env.max_frame": "500", "agent.net.lr_scheduler_spec.name": "LinearToZero",
+                                 "meta.max_session": "1"})
+    assert out["env"] == {"name": "CartPole-v1", "max_frame": 500}
+    assert out["agent"]["net"]["lr_scheduler_spec"] == {"name": "LinearToZero"}
+    assert out["meta"] == {"max_session": 1} and spec["env"]["max_frame"] == 100000
+    with pytest.raises(SpecError, match="'env.name' is 'CartPole-v1', not a section"):
+        apply_overrides(spec, {"env.name.x": "1"})
+    with pytest.raises(SpecError, match="dotted key path"):
+        apply_overrides(spec, {"env.": "1"})
+
+
+def test_load_spec_with_overrides_in_both_generations():
+    from slm_lab.spec import load_spec
+
+    sets = {"env.max_frame": "300", "meta.max_session": "1", "agent.algorithm.gamma": "0.9"}
+    lab = load_spec("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", sets)
+    assert (lab.env.max_frame, lab.meta.max_session, lab.agent.algorithm.gamma) == (300, 1, 0.9)
+    import pathlib
+
+    book = pathlib.Path(__file__).resolve().parents[3] / "shared/specs/book/benchmark/reinforce/reinforce_cartpole.json"
+    if book.exists():  # the book's list sections take the same canonical paths
+        spec = load_spec(str(book), "reinforce_cartpole", sets)
+        assert (spec.env.max_frame, spec.meta.max_session, spec.agent.algorithm.gamma) == (300, 1, 0.9)
+    with pytest.raises(SpecError, match=r"key 'env.max_fram'.*did you mean 'max_frame'"):
+        load_spec("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", {"env.max_fram": "3"})
+    with pytest.raises(SpecError, match="env.max_frame"):
+        load_spec("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", {"env.max_frame": "many"})

@@ -1,0 +1,285 @@
+"""The benchmark almanac: `slm-lab benchmark` collects finished train runs into docs/BENCHMARKS.md.
+
+For every (spec file, spec name) it takes the newest *full* train run found under the data
+folders: a run whose top-level spec records `mode: train` (dev and search runs are skipped, see
+lab.py), with no dotted `--set` override (such a run is not the library's spec as it stands),
+whose trial 0 finished (`{spec_name}_t0_trial_metrics_scalar.json`) at the spec's `max_frame`.
+Each row gives the trial's `total_reward_ma` and `final_return`, the frame budget, the sessions,
+the wall time (the slowest session's last `wall_t`; sessions run side by side) and the machine
+the run recorded (`_run.machine`, run_data.machine_info). Tables are grouped by env family;
+each trial graph is copied beside the page and linked.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+import pandas as pd
+
+from slm_lab.experiment.run_data import machine_info
+from slm_lab.lib import logger, util
+from slm_lab.spec.loader import SPEC_DIR
+
+log = logger.get_logger(__name__)
+FAMILIES = ("Classic control", "Box2D", "MuJoCo", "Atari", "Other")
+_TS = re.compile(r"_(\d{4}_\d\d_\d\d_\d{6})(?:_(\d+))?$")
+_ENTRY_FAMILIES = {"gymnasium.envs.classic_control": "Classic control", "gymnasium.envs.box2d": "Box2D",
+                   "gymnasium.envs.mujoco": "MuJoCo", "ale_py": "Atari"}
+_CLASSIC = re.compile(r"(CartPole|Acrobot|MountainCar|MountainCarContinuous|Pendulum)-v\d+")
+_BOX2D = re.compile(r"(LunarLander|LunarLanderContinuous|BipedalWalker|BipedalWalkerHardcore|CarRacing)-v\d+")
+_MUJOCO = re.compile(r"(Ant|HalfCheetah|Hopper|Humanoid|HumanoidStandup|InvertedDoublePendulum|"
+                     r"InvertedPendulum|Pusher|Reacher|Swimmer|Walker2d)-v\d+")
+_ATARI = re.compile(r"(ALE/.+-v\d+|.+NoFrameskip-v\d+|.+Deterministic-v\d+|.+-ram(NoFrameskip)?-v\d+)")
+
+
+@dataclass
+class BenchmarkRow:
+    spec_file: str
+    spec_name: str
+    algorithm: str
+    agent: str
+    env: str
+    max_frame: int
+    sessions: int
+    total_reward_ma: float
+    final_return: float
+    wall_s: float | None
+    machine: dict | None
+    run_dir: Path
+    graph: Path | None
+    ts: str
+
+    @property
+    def family(self) -> str:
+        return env_family(self.env)
+
+
+def env_family(env_id: str) -> str:
+    """Classic control, Box2D, MuJoCo, Atari or Other, by gymnasium's entry point or the id's form."""
+    import gymnasium as gym
+
+    spec = gym.registry.get(env_id)
+    if spec is not None and isinstance(spec.entry_point, str):
+        for prefix, family in _ENTRY_FAMILIES.items():
+            if spec.entry_point.startswith(prefix):
+                return family
+    for pattern, family in ((_CLASSIC, "Classic control"), (_BOX2D, "Box2D"), (_MUJOCO, "MuJoCo"),
+                            (_ATARI, "Atari")):
+        if pattern.fullmatch(env_id):
+            return family
+    return "Other"
+
+
+def _spec_file_label(spec_file: str | None) -> str:
+    """A spec file as a reader would type it: relative to slm_lab/spec/ or the cwd when inside."""
+    if not spec_file:
+        return "?"
+    path = Path(spec_file)
+    for base, prefix in ((SPEC_DIR, "slm_lab/spec/"), (Path.cwd(), "")):
+        try:
+            return prefix + path.resolve().relative_to(base.resolve()).as_posix()
+        except ValueError:
+            continue
+    return Path(os.path.relpath(path.resolve(), Path.cwd().resolve())).as_posix()
+
+
+def _is_override(key: str) -> bool:
+    return "." in key
+
+
+def _wall_time(run_dir: Path, prename: str, sessions: list[int]) -> float | None:
+    """The slowest session's last wall_t (s), from the eval (else train) session dataframes."""
+    walls = []
+    for s in sessions:
+        for kind in ("eval", "train"):
+            path = run_dir / "info" / f"{prename}_s{s}_session_df_{kind}.csv"
+            if path.exists():
+                df = pd.read_csv(path, usecols=lambda c: c == "wall_t")
+                if "wall_t" in df and len(df):
+                    walls.append(float(df["wall_t"].iloc[-1]))
+                    break
+    return max(walls) if walls else None
+
+
+def read_run(run_dir: str | Path) -> BenchmarkRow | None:
+    """The benchmark row of a full train run folder; None otherwise (`collect` logs why)."""
+    row, _reason = _read_run(Path(run_dir))
+    return row
+
+
+def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
+    """(row, "") or (None, why the folder is left out)."""
+    match = _TS.search(run_dir.name)
+    if not match:
+        return None, "not a run folder"
+    spec_name = run_dir.name[:match.start()]
+    spec_path = run_dir / f"{spec_name}_spec.json"
+    metrics_path = run_dir / f"{spec_name}_t0_trial_metrics_scalar.json"
+    if not spec_path.exists():
+        return None, "not a run folder"
+    try:
+        saved = util.read_json(spec_path)
+        run, spec = saved.get("_run", {}), saved[spec_name]
+    except (ValueError, KeyError, OSError):
+        return None, "unreadable spec"
+    mode = run.get("mode")
+    if mode != "train":
+        return None, f"{mode} mode" if mode else "no recorded mode"
+    if any(_is_override(k) for k in run.get("sets", {})):
+        return None, "--set overrides"
+    if not metrics_path.exists():
+        return None, "unfinished"
+    metrics = util.read_json(metrics_path)
+    max_frame = int(spec["env"]["max_frame"])
+    if metrics.get("frame") is None or metrics["frame"] < max_frame:
+        return None, "unfinished"
+    sessions = metrics.get("sessions") or list(range(int(metrics.get("num_sessions", spec["meta"]["max_session"]))))
+    prename = f"{spec_name}_t0"
+    graph = run_dir / f"{prename}_trial_graph_mean_returns.png"
+    return BenchmarkRow(
+        spec_file=_spec_file_label(spec.get("spec_file")), spec_name=spec_name,
+        algorithm=spec["agent"]["algorithm"]["name"], agent=spec["agent"]["name"], env=spec["env"]["name"],
+        max_frame=max_frame, sessions=len(sessions), total_reward_ma=_num(metrics.get("total_reward_ma")),
+        final_return=_num(metrics.get("final_return")), wall_s=_wall_time(run_dir, prename, sessions),
+        machine=run.get("machine"), run_dir=run_dir, graph=graph if graph.exists() else None,
+        ts="_".join(g for g in match.groups() if g)), ""
+
+
+def _num(value) -> float:
+    return float("nan") if value is None else float(value)
+
+
+def collect(data_dirs: list[str | Path]) -> list[BenchmarkRow]:
+    """The newest full train run of each (spec file, spec name) under the data folders."""
+    newest: dict[tuple[str, str], BenchmarkRow] = {}
+    skipped: dict[str, int] = {}
+    for data_dir in data_dirs:
+        data_dir = Path(data_dir)
+        if not data_dir.is_dir():
+            log.warning(f"benchmark: no folder {data_dir}")
+            continue
+        for run_dir in sorted(p for p in data_dir.iterdir() if p.is_dir()):
+            row, reason = _read_run(run_dir)
+            if row is None:
+                skipped[reason] = skipped.get(reason, 0) + 1
+                log.debug(f"benchmark: skip {run_dir}: {reason}")
+                continue
+            key = (row.spec_file, row.spec_name)
+            if key not in newest or _order(row) > _order(newest[key]):
+                newest[key] = row
+    if skipped:
+        log.info("benchmark: left out " + ", ".join(f"{n} ({reason})" for reason, n in sorted(skipped.items())))
+    return sorted(newest.values(), key=lambda r: (FAMILIES.index(r.family), r.spec_file, r.spec_name))
+
+
+def _order(row: BenchmarkRow) -> tuple[str, int]:
+    """Newest last: the run folder's timestamp, then the index two runs of one second get."""
+    stamp, index = row.ts[:17], row.ts[18:]
+    return stamp, int(index) if index else 0
+
+
+def format_wall(seconds: float | None) -> str:
+    if seconds is None or not math.isfinite(seconds):
+        return "?"
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
+def format_machine(machine: dict | None) -> str:
+    if not machine:
+        return "not recorded"
+    text = f"{machine.get('cpu', '?')}, {machine.get('cores', '?')} cores"
+    if machine.get("gpus"):
+        text += ", " + " + ".join(machine["gpus"])
+    return text
+
+
+def _fmt(x: float) -> str:
+    return "?" if not math.isfinite(x) else f"{x:.4g}" if abs(x) < 1000 else f"{x:.0f}"
+
+
+def _graph_names(rows: list[BenchmarkRow]) -> dict[int, str]:
+    """A distinct file name per row's graph: the spec name, plus a slug of the spec file's path
+    where two spec files have a spec of the same name."""
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[row.spec_name] = counts.get(row.spec_name, 0) + 1
+    names: dict[int, str] = {}
+    for i, row in enumerate(rows):
+        base = row.spec_name
+        if counts[row.spec_name] > 1:
+            label = row.spec_file.removeprefix("slm_lab/spec/").rpartition(".")[0] or row.spec_file
+            base += "__" + re.sub(r"[^A-Za-z0-9_-]+", "-", label).strip("-")
+        name, n = base, 1
+        while f"{name}_trial_graph.png" in names.values():
+            n += 1
+            name = f"{base}_{n}"
+        names[i] = f"{name}_trial_graph.png"
+    return names
+
+
+def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path | None = None) -> Path:
+    """docs/BENCHMARKS.md: one table per env family; trial graphs copied into `graph_dir`."""
+    out = Path(out)
+    graph_dir = Path(graph_dir) if graph_dir is not None else out.parent / "benchmarks"
+    graph_dir.mkdir(parents=True, exist_ok=True)
+    names = _graph_names(rows)
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by `slm-lab benchmark` from the run folders under `data/` (do not edit by hand: rerun "
+        "the command). Each row is the newest full `train` run of a spec (dev and search runs, runs "
+        "with `--set` overrides of spec keys and unfinished runs are left out): the trial's "
+        "`total_reward_ma` (mean over sessions of the moving average of the last 100 checkpoint "
+        "returns) and `final_return` (return at the last checkpoint), the frame budget per session, "
+        "the number of sessions (seeds), the wall time of the slowest session (sessions run side by "
+        "side) and the machine the run recorded.",
+        "",
+        "To add or refresh a row: `slm-lab run SPEC_FILE SPEC_NAME train`, then `slm-lab benchmark`.",
+        "",
+        f"Page generated on {datetime.now().strftime('%Y-%m-%d')} on {format_machine(machine_info())}.",
+        "",
+    ]
+    if not rows:
+        lines += ["No full train run was found yet.", ""]
+    for family in FAMILIES:
+        family_rows = [(i, r) for i, r in enumerate(rows) if r.family == family]
+        if not family_rows:
+            continue
+        lines += [f"## {family}", "",
+                  "| spec | algorithm | env | frames | sessions | total_reward_ma | final_return | wall time "
+                  "| machine | graph |",
+                  "|---|---|---|---:|---:|---:|---:|---:|---|---|"]
+        for i, row in family_rows:
+            link = "–"
+            if row.graph is not None:
+                target = graph_dir / names[i]
+                shutil.copyfile(row.graph, target)
+                link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
+            algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"
+            lines.append(
+                f"| `{row.spec_name}` (`{row.spec_file}`) | {algo} | {row.env} | {row.max_frame:,} | "
+                f"{row.sessions} | {_fmt(row.total_reward_ma)} | {_fmt(row.final_return)} | "
+                f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
+        lines.append("")
+    util.atomic_write_text(out, "\n".join(lines))
+    return out
+
+
+def benchmark(data_dirs: list[str | Path], out: str | Path = "docs/BENCHMARKS.md",
+              graph_dir: str | Path | None = None) -> list[BenchmarkRow]:
+    """Collect the runs and write the page; returns its rows."""
+    rows = collect(data_dirs)
+    write_page(rows, out, graph_dir)
+    log.info(f"benchmark: {len(rows)} spec(s) → {out}")
+    return rows
