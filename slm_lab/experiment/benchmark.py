@@ -22,13 +22,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from slm_lab.experiment.run_data import machine_info
+from slm_lab.experiment.run_data import RunDir, machine_info
 from slm_lab.lib import logger, util
 from slm_lab.spec.loader import SPEC_DIR
 
 log = logger.get_logger(__name__)
 FAMILIES = ("Classic control", "Box2D", "MuJoCo", "Atari", "Other")
-_TS = re.compile(r"_(\d{4}_\d\d_\d\d_\d{6})(?:_(\d+))?$")
 _ENTRY_FAMILIES = {"gymnasium.envs.classic_control": "Classic control", "gymnasium.envs.box2d": "Box2D",
                    "gymnasium.envs.mujoco": "MuJoCo", "ale_py": "Atari"}
 _CLASSIC = re.compile(r"(CartPole|Acrobot|MountainCar|MountainCarContinuous|Pendulum)-v\d+")
@@ -107,18 +106,12 @@ def _wall_time(run_dir: Path, prename: str, sessions: list[int]) -> float | None
     return max(walls) if walls else None
 
 
-def read_run(run_dir: str | Path) -> BenchmarkRow | None:
-    """The benchmark row of a full train run folder; None otherwise (`collect` logs why)."""
-    row, _reason = _read_run(Path(run_dir))
-    return row
-
-
 def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
     """(row, "") or (None, why the folder is left out)."""
-    match = _TS.search(run_dir.name)
-    if not match:
+    name = RunDir.split_name(run_dir.name)
+    if name is None:
         return None, "not a run folder"
-    spec_name = run_dir.name[:match.start()]
+    spec_name, ts = name
     spec_path = run_dir / f"{spec_name}_spec.json"
     metrics_path = run_dir / f"{spec_name}_t0_trial_metrics_scalar.json"
     if not spec_path.exists():
@@ -148,7 +141,7 @@ def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
         max_frame=max_frame, sessions=len(sessions), total_reward_ma=_num(metrics.get("total_reward_ma")),
         final_return=_num(metrics.get("final_return")), wall_s=_wall_time(run_dir, prename, sessions),
         machine=run.get("machine"), run_dir=run_dir, graph=graph if graph.exists() else None,
-        ts="_".join(g for g in match.groups() if g)), ""
+        ts=ts), ""
 
 
 def _num(value) -> float:

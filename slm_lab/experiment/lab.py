@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from slm_lab.experiment.control import Trial
@@ -91,8 +90,8 @@ def _create_run_dir(spec_name: str) -> RunDir:
 def find_run_dir(spec_name: str, target: str) -> RunDir:
     """`train@latest`: the newest data/{spec_name}_* folder; else the folder given."""
     if target == "latest":
-        pattern = re.compile(rf"{re.escape(spec_name)}_\d{{4}}(_\d\d){{2}}_\d{{6}}(_\d+)?")
-        runs = sorted(p for p in DATA_DIR.glob(f"{spec_name}_*") if p.is_dir() and pattern.fullmatch(p.name))
+        runs = sorted(p for p in DATA_DIR.glob(f"{spec_name}_*")
+                      if p.is_dir() and (RunDir.split_name(p.name) or ("",))[0] == spec_name)
         if not runs:
             raise LabError(f"train@latest: no run of '{spec_name}' under {DATA_DIR.resolve()}")
         return RunDir(runs[-1])

@@ -6,11 +6,16 @@ import functools
 import itertools
 import os
 import platform
+import re
 from pathlib import Path
 
 from slm_lab.lib import util
 
 SUBDIRS = ("info", "graph", "log", "model")
+
+
+# what RunDir.create appends to the spec name: _YYYY_MM_DD_HHMMSS, then _N for a same-second run
+_RUN_SUFFIX = re.compile(r"_(\d{4}_\d\d_\d\d_\d{6}(?:_\d+)?)$")
 
 
 class RunDir:
@@ -32,6 +37,12 @@ class RunDir:
         for sub in SUBDIRS:
             (run.root / sub).mkdir(parents=True, exist_ok=True)
         return run
+
+    @staticmethod
+    def split_name(folder_name: str) -> tuple[str, str] | None:
+        """(spec_name, timestamp[_N]) of a folder name `create` makes, else None."""
+        match = _RUN_SUFFIX.search(folder_name)
+        return (folder_name[:match.start()], match.group(1)) if match else None
 
     @staticmethod
     def prename(spec_name: str, trial: int | None = None, session: int | None = None) -> str:

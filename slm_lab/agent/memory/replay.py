@@ -150,10 +150,15 @@ class Replay(Memory):
         store = self.frame_store.nbytes if self.frame_store is not None else self.latest_next.nbytes
         return store + sum(b.nbytes for b in self.buffers.values())
 
+    @property
+    def layout(self) -> str:
+        """How states are stored: "frames" (frame once) or "states" (whole); checkpoints record it."""
+        return "frames" if self.frame_op_len else "states"
+
     def state_dict(self) -> dict:
         """Counters and buffers (as tensors, so a checkpoint loads with weights_only)."""
         counters = {k: getattr(self, k) for k in COUNTERS}
-        layout = "frames" if self.frame_op_len else "states"
+        layout = self.layout
         if self.buffers is None:
             return {"counters": counters, "layout": layout, "buffers": None}
         if self.frame_store is not None:
@@ -164,7 +169,7 @@ class Replay(Memory):
                 "buffers": {k: torch.from_numpy(v) for k, v in arrays.items()}}
 
     def load_state_dict(self, state: dict) -> None:
-        layout = "frames" if self.frame_op_len else "states"
+        layout = self.layout
         if state.get("layout", "states") != layout:
             raise LabError(f"the saved replay memory stores {state.get('layout', 'states')}, this one {layout} "
                            "(memory frame_once): resume with the spec the checkpoint was made with")
