@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from slm_lab.experiment.analysis import COLUMNS, MA_WINDOW
-
+MA_WINDOW = 100  # total_reward_ma averages the last 100 checkpoint returns
+# columns of the session dataframes (info/*_session_df_{train|eval}.csv); one row per checkpoint
+COLUMNS = [
+    "epi", "t", "wall_t", "opt_step", "frame", "fps", "total_reward", "total_reward_ma",
+    "loss", "lr", "explore_var", "entropy_coef", "entropy", "grad_norm",
+]
 
 
 class MetricsTracker:

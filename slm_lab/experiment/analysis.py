@@ -22,6 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from slm_lab.agent.metrics import COLUMNS, MA_WINDOW
 from slm_lab.lib.plot import plot_multi_trial, plot_session, plot_trial
 
 __all__ = [
@@ -31,12 +32,6 @@ __all__ = [
     "plot_session", "plot_trial", "plot_multi_trial",
 ]
 
-MA_WINDOW = 100  # total_reward_ma averages the last 100 checkpoint returns
-# columns of the session dataframes (info/*_session_df_{train|eval}.csv); one row per checkpoint
-COLUMNS = [
-    "epi", "t", "wall_t", "opt_step", "frame", "fps", "total_reward", "total_reward_ma",
-    "loss", "lr", "explore_var", "entropy_coef", "entropy", "grad_norm",
-]
 SESSION_METRICS = [
     "frame", "total_reward_ma", "final_return", "strength", "max_strength", "final_strength",
     "sample_efficiency", "training_efficiency", "stability",

@@ -266,7 +266,15 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
                 f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
         lines.append("")
     util.atomic_write_text(out, "\n".join(lines))
+    _remove_stale_graphs(graph_dir, {names[i] for i, r in enumerate(rows) if r.graph is not None})
     return out
+
+
+def _remove_stale_graphs(graph_dir: Path, keep: set[str]) -> None:
+    """Graphs of rows no longer on the page would linger in the repo: remove them."""
+    for path in graph_dir.glob("*_trial_graph.png"):
+        if path.name not in keep:
+            path.unlink()
 
 
 def benchmark(data_dirs: list[str | Path], out: str | Path = "docs/BENCHMARKS.md",

@@ -98,6 +98,17 @@ def test_benchmark_command_writes_the_page_and_graphs(data, tmp_path, capsys):
     assert (out.parent / "benchmarks" / newest).read_bytes().endswith(b"2026_01_02_000000")
 
 
+def test_graphs_of_rows_gone_from_the_page_are_removed(data, tmp_path):
+    graph_dir = tmp_path / "benchmarks"
+    graph_dir.mkdir()
+    (graph_dir / "old_spec_trial_graph.png").write_bytes(b"stale")
+    (graph_dir / "diagram.png").write_bytes(b"not a trial graph")
+    benchmark.benchmark([data], tmp_path / "BENCHMARKS.md")
+    names = {p.name for p in graph_dir.iterdir()}
+    assert "old_spec_trial_graph.png" not in names and "diagram.png" in names
+    assert len(names) == 6
+
+
 def test_no_runs_gives_a_page_that_says_so(tmp_path):
     out = tmp_path / "B.md"
     assert benchmark.benchmark([tmp_path / "missing"], out) == []
