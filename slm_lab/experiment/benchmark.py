@@ -227,6 +227,7 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
     graph_dir = Path(graph_dir) if graph_dir is not None else out.parent / "benchmarks"
     graph_dir.mkdir(parents=True, exist_ok=True)
     names = _graph_names(rows)
+    written: set[str] = set()
     lines = [
         "# Benchmarks",
         "",
@@ -258,6 +259,7 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
             if row.graph is not None:
                 target = graph_dir / names[i]
                 shutil.copyfile(row.graph, target)
+                written.add(target.name)
                 link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
             algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"
             lines.append(
@@ -266,7 +268,7 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
                 f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
         lines.append("")
     util.atomic_write_text(out, "\n".join(lines))
-    _remove_stale_graphs(graph_dir, {names[i] for i, r in enumerate(rows) if r.graph is not None})
+    _remove_stale_graphs(graph_dir, written)
     return out
 
 
