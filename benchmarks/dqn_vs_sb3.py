@@ -11,6 +11,7 @@ agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an option
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 
@@ -81,6 +82,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--steps", type=int, default=50_000, help="env steps (rl-zoo3: 5e4)")
     args = parser.parse_args()
+    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
     torch.set_num_threads(1)
     results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
     for seed in range(args.seeds):

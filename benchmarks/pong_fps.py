@@ -11,21 +11,23 @@ One run reports, on PongNoFrameskip-v4 with N envs (default 8):
   (time_horizon / training_frequency), batch 256, epochs 4, gamma, GAE lambda, clip, entropy and
   value coefficients, grad-norm clip, lr, RMSprop for A2C, advantage normalisation, and the
   specs' CNN (conv 32×8/4, 64×4/2, 32×3/1, fc 512, shared by actor and critic, orthogonal init,
-  pixels / 255) as an SB3 features extractor.
+  pixels / 255) as an SB3 features extractor. With --bf16 the lab also trains with the specs'
+  ConvNet in bfloat16 autocast (`agent.net.precision`), row lab_bf16: SB3 has no such option.
 "frames" are agent steps × envs on both sides (the emulator runs 4× as many). Training FPS is
 measured after a warm-up (the first tenth of the budget, whole rollouts): from the lab's log
 checkpoint at the end of the warm-up to its last one, and for SB3 from the rollout that starts
-after the warm-up to the end of learn(). Both use one torch thread (the lab's Session sets it)
-and the CPU unless --gpu. Stable-Baselines3 and OpenCV are an optional extra:
+after the warm-up to the end of learn(). Both use one torch thread (OMP_NUM_THREADS=1 for the
+lab's Session) and the CPU unless --gpu. Stable-Baselines3 and OpenCV are an optional extra:
 
     pip install -e '.[benchmark]'
     nice python benchmarks/pong_fps.py [--frames 20000] [--num-envs 8] [--algos ppo a2c] [--repeats 3]
-        [--no-sb3] [--gpu] [--set agent.algorithm.training_epoch=2]
+        [--no-sb3] [--bf16] [--gpu] [--set agent.algorithm.training_epoch=2]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -198,11 +200,14 @@ def main() -> None:
                         help="rounds, each running every row once (interleaved, so a busy machine slows all "
                              "alike); the table gives medians")
     parser.add_argument("--no-sb3", action="store_true", help="the lab's side only")
+    parser.add_argument("--bf16", action="store_true",
+                        help="also the lab with agent.net.precision bfloat16 (autocast), row lab_bf16")
     parser.add_argument("--gpu", action="store_true", help="train on CUDA (both sides)")
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="a dotted override of the lab specs, e.g. agent.algorithm.training_epoch=2")
     args = parser.parse_args()
     sets = dict(s.split("=", 1) for s in args.sets)
+    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
     torch.set_num_threads(1)
     fps: dict[str, dict[str, list[float]]] = {}
 
@@ -211,22 +216,26 @@ def main() -> None:
         print(f"{what:10s} {impl:8s} {result['frames']:>8d} frames  {result['fps']:8.1f} fps  "
               f"({result['wall_s']:.1f} s)", flush=True)
 
+    labs = {"slm_lab": sets, **({"lab_bf16": {**sets, "agent.net.precision": "bfloat16"}} if args.bf16 else {})}
     for _ in range(args.repeats):
         lab_env = env_fps(ENV, args.num_envs, args.env_steps, args.seed)
         report("env", "slm_lab", {k: lab_env[k] for k in ("frames", "fps", "wall_s")})
         if not args.no_sb3:
             report("env", "sb3", sb3_env_fps(args.num_envs, args.env_steps, args.seed))
         for algo in args.algos:
-            report(f"{algo} train", "slm_lab",
-                   lab_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, sets))
+            for impl, lab_sets in labs.items():
+                report(f"{algo} train", impl, lab_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, lab_sets))
             if not args.no_sb3:
                 report(f"{algo} train", "sb3", sb3_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, sets))
     print(f"\n{ENV}, {args.num_envs} envs, {'CUDA' if args.gpu else 'CPU'}, 1 torch thread, "
           f"{'median of ' + str(args.repeats) if args.repeats > 1 else 'one run'}\n"
-          f"{'':10s} {'slm_lab fps':>12s} {'sb3 fps':>10s} {'slm_lab / sb3':>14s}")
+          f"{'':10s}" + "".join(f"{i + ' fps':>15s}" for i in [*labs, "sb3"])
+          + "".join(f"{i + ' / sb3':>16s}" for i in labs))
     for what, by_impl in fps.items():
-        lab, sb3 = (float(np.median(by_impl[i])) if i in by_impl else float("nan") for i in ("slm_lab", "sb3"))
-        print(f"{what:10s} {lab:12.1f} {sb3:10.1f} {lab / sb3:13.2f}x")
+        med = {i: float(np.median(by_impl[i])) if i in by_impl else float("nan") for i in [*labs, "sb3"]}
+        print(f"{what:10s}" + "".join(f"{v:15.1f}" for v in med.values())
+              + "".join(f"{med[i] / med['sb3']:15.2f}x" for i in labs))
+
 
 if __name__ == "__main__":
     main()

@@ -18,6 +18,7 @@ Stable-Baselines3 is an optional extra:
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 
@@ -89,6 +90,7 @@ def main() -> None:
                         help="env steps for every algo (default: rl-zoo3's, PPO 1e5, A2C 5e5)")
     parser.add_argument("--algos", nargs="+", choices=list(LAB_SPECS), default=list(LAB_SPECS))
     args = parser.parse_args()
+    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
     torch.set_num_threads(1)
     impls = (("slm_lab", run_lab), ("sb3", run_sb3))
     results: dict[tuple[str, str], list[tuple[float, float]]] = {}

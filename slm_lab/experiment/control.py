@@ -47,7 +47,7 @@ class Session:
         self.on_eval = on_eval  # e.g. a Ray Tune report; called with each eval row
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
-        torch.set_num_threads(1)  # sessions run side by side; small nets gain nothing from threads
+        torch.set_num_threads(util.threads_per_process(spec.meta.max_session))
         self.env = make_env(spec.env, seed)
         self.agent = Agent(spec, self.env, global_nets)
         meta = spec.meta

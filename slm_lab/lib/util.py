@@ -122,6 +122,19 @@ def set_random_seed(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def threads_per_process(side_by_side: int) -> int:
+    """Torch threads for one of `side_by_side` processes sharing this process's CPUs.
+
+    The CPUs are those the process may run on, bounded by OMP_NUM_THREADS when set (Ray sets
+    it to a search trial's CPUs), so side-by-side sessions never oversubscribe the cores.
+    """
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    omp = os.environ.get("OMP_NUM_THREADS", "")
+    if omp.isdigit() and int(omp) > 0:
+        cpus = min(cpus, int(omp))
+    return max(1, cpus // max(side_by_side, 1))
+
+
 def get_git_sha() -> str | None:
     """The commit SHA of the lab's own source checkout, or None when it is not one (e.g. a wheel)."""
     pkg_dir = Path(__file__).resolve().parents[1]

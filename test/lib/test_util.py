@@ -72,6 +72,15 @@ def test_set_random_seed_reproducible():
     assert draw() != first
 
 
+@pytest.mark.parametrize("cpus, omp, side_by_side, threads", [
+    (8, "", 1, 8), (8, "", 4, 2), (2, "", 4, 1), (8, "4", 1, 4), (8, "4", 2, 2), (8, "x", 2, 4),
+])
+def test_threads_per_process_shares_the_cpus(monkeypatch, cpus, omp, side_by_side, threads):
+    monkeypatch.setattr(util.os, "sched_getaffinity", lambda pid: set(range(cpus)), raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", omp)
+    assert util.threads_per_process(side_by_side) == threads
+
+
 def test_git_sha():
     sha = util.get_git_sha()
     assert sha is None or re.fullmatch(r"[0-9a-f]{40}", sha)

@@ -118,11 +118,26 @@ class ActorCritic(Reinforce):
         return action.numpy()
 
     @torch.no_grad()
+    def calc_next_v(self, batch: dict[str, torch.Tensor], v_preds: torch.Tensor) -> torch.Tensor:
+        """V(s'_t) over a (T, num_envs) batch, with a forward pass only where v_preds lacks it.
+
+        Within an episode s'_t is s_{t+1}, whose value is v_preds[t + 1]. The batch's last step
+        and the truncated steps (s'_t is the final observation) need their own pass; at a
+        termination V(s'_t) is masked out by the targets, so the next row's value is harmless.
+        """
+        next_v = torch.empty_like(v_preds)
+        next_v[:-1] = v_preds[1:]
+        own = batch["truncateds"].clone()
+        own[-1] = True
+        next_v[own] = self.calc_v(batch["next_states"][own])
+        return next_v
+
+    @torch.no_grad()
     def calc_advs_v_targets(self, batch: dict[str, torch.Tensor],
                             v_preds: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Advantages and value targets over a (T, num_envs) batch (see the module docstring)."""
         a = self.algorithm_spec
-        next_v = self.calc_v(batch["next_states"])
+        next_v = self.calc_next_v(batch, v_preds)
         r, term, trunc = batch["rewards"], batch["terminateds"], batch["truncateds"]
         if a.lam is not None:
             advs = math_util.calc_gaes(r, term, trunc, v_preds, next_v, a.gamma, a.lam)

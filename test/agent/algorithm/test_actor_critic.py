@@ -41,6 +41,25 @@ def test_targets_bootstrap_through_truncation_not_termination(algorithm, advs, v
     assert torch.allclose(tar.squeeze(1), torch.tensor(v_targets, dtype=torch.float32))
 
 
+def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
+    spec = cartpole_spec(a2c(lam=0.9, training_frequency=60), A2C_NET, max_frame=1000, num_envs=4)
+    spec["env"]["max_t"] = 15  # truncations inside the batch, beside terminations
+    agent = make_agent(spec)
+    env, alg = agent.algorithm.env, agent.algorithm
+    state = env.reset()
+    while not agent.memory.ready:
+        action = agent.act(state)
+        next_state, reward, terminated, truncated, info = env.step(action)
+        agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
+        state = next_state
+    batch = agent.memory.sample()
+    assert batch["truncateds"].any() and batch["terminateds"].any()
+    next_v = alg.calc_next_v(batch, alg.calc_v(batch["states"]))
+    every = alg.calc_v(batch["next_states"])
+    live = ~batch["terminateds"]  # at a termination V(s') is masked out
+    assert torch.allclose(next_v[live], every[live], atol=1e-6)
+
+
 def test_nstep_sets_the_rollout_length():
     agent = make_agent(cartpole_spec(a2c(num_step_returns=5, training_frequency=32), A2C_NET, max_frame=100))
     assert agent.memory.capacity == 5

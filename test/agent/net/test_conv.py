@@ -50,3 +50,36 @@ def test_vector_observation_is_a_clear_error():
 def test_bad_conv_layer_spec():
     with pytest.raises(ValueError, match="out_channels, kernel, stride"):
         ConvNet.Spec(type="ConvNet", conv_hid_layers=[[32, 8]])
+
+
+def _reference_forward(net: ConvNet, x: torch.Tensor) -> torch.Tensor:
+    """The same layers on a plain (NCHW, float32) copy of the input, weights made contiguous."""
+    h = x.float() / 255.0
+    for m in net.conv:
+        h = torch.nn.functional.conv2d(h, m.weight.contiguous(), m.bias, m.stride) if isinstance(
+            m, torch.nn.Conv2d) else m(h)
+    return net.heads[0](net.fc(h.flatten(1)))
+
+
+def test_conv_layers_are_channels_last_with_unchanged_results():
+    torch.manual_seed(0)
+    net = ConvNet(spec(), (4, 84, 84), 6)
+    assert net.conv[0].weight.is_contiguous(memory_format=torch.channels_last)
+    x = torch.randint(0, 256, (3, 4, 84, 84), dtype=torch.uint8)
+    assert torch.allclose(net(x), _reference_forward(net, x), atol=1e-5)
+
+
+def test_bfloat16_precision_keeps_float32_weights_outputs_and_gradients():
+    torch.manual_seed(0)
+    net = ConvNet(spec(precision="bfloat16"), (4, 84, 84), [6, 1])
+    x = torch.randint(0, 256, (8, 4, 84, 84), dtype=torch.uint8)
+    pi, v = net(x)
+    assert pi.dtype == v.dtype == torch.float32
+    with torch.no_grad():
+        reference = _reference_forward(net, x)
+    assert torch.allclose(pi, reference, atol=0.05 * float(reference.abs().max()))  # bfloat16: 8 mantissa bits
+    assert not torch.equal(pi, reference)  # the products did run in bfloat16
+    (pi.sum() + v.sum()).backward()
+    assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in net.parameters())
+    with pytest.raises(ValueError, match="precision"):
+        spec(precision="float16")
