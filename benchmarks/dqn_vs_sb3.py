@@ -11,13 +11,13 @@ agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an option
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
 
 import gymnasium as gym
 import numpy as np
 import torch
+from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
 from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
@@ -40,8 +40,7 @@ def lab_spec(steps: int) -> dict:
                   "memory": {"name": "Replay", "batch_size": ZOO["batch_size"], "max_size": ZOO["buffer_size"]},
                   "net": {"type": "MLPNet", "hid_layers": ZOO["net_arch"], "hid_layers_activation": "relu",
                           "clip_grad_val": 10.0, "loss_spec": {"name": "SmoothL1Loss"},
-                          # the same Adam update, in torch's fused CPU kernel (about a third faster)
-                          "optim_spec": {"name": "Adam", "lr": ZOO["learning_rate"], "fused": True},
+                          "optim_spec": {"name": "Adam", "lr": ZOO["learning_rate"]},
                           "update_type": "replace", "update_frequency": ZOO["target_update_interval"]}},
         "env": {"name": "CartPole-v1", "num_envs": 1, "max_frame": steps},
         "meta": {"eval_frequency": steps, "log_frequency": steps, "max_session": 1},
@@ -81,12 +80,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--steps", type=int, default=50_000, help="env steps (rl-zoo3: 5e4)")
+    add_flush_denormal_flag(parser)
     args = parser.parse_args()
-    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
-    torch.set_num_threads(1)
+    pin_one_thread()
     results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
     for seed in range(args.seeds):
         for name, fn in (("slm_lab", run_lab), ("sb3", run_sb3)):
+            if name == "sb3":
+                before_sb3(args.sb3_flush_denormal)
             wall, ret = fn(seed, args.steps)
             results[name].append((wall, ret))
             print(f"{name:8s} seed {seed}: wall {wall:7.1f} s | {args.steps / wall:7.0f} steps/s | "

@@ -27,7 +27,6 @@ lab's Session) and the CPU unless --gpu. Stable-Baselines3 and OpenCV are an opt
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -35,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from atari_env_fps import env_fps
+from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
 
 ENV = "PongNoFrameskip-v4"
 BOOK = Path(__file__).resolve().parents[2] / "shared" / "specs" / "book" / "benchmark"
@@ -203,12 +203,12 @@ def main() -> None:
     parser.add_argument("--bf16", action="store_true",
                         help="also the lab with agent.net.precision bfloat16 (autocast), row lab_bf16")
     parser.add_argument("--gpu", action="store_true", help="train on CUDA (both sides)")
+    add_flush_denormal_flag(parser)
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="a dotted override of the lab specs, e.g. agent.algorithm.training_epoch=2")
     args = parser.parse_args()
     sets = dict(s.split("=", 1) for s in args.sets)
-    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
-    torch.set_num_threads(1)
+    pin_one_thread()
     fps: dict[str, dict[str, list[float]]] = {}
 
     def report(what: str, impl: str, result: dict) -> None:
@@ -226,6 +226,7 @@ def main() -> None:
             for impl, lab_sets in labs.items():
                 report(f"{algo} train", impl, lab_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, lab_sets))
             if not args.no_sb3:
+                before_sb3(args.sb3_flush_denormal)
                 report(f"{algo} train", "sb3", sb3_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, sets))
     print(f"\n{ENV}, {args.num_envs} envs, {'CUDA' if args.gpu else 'CPU'}, 1 torch thread, "
           f"{'median of ' + str(args.repeats) if args.repeats > 1 else 'one run'}\n"

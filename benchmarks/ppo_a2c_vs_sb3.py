@@ -18,13 +18,13 @@ Stable-Baselines3 is an optional extra:
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 import time
 
 import gymnasium as gym
 import numpy as np
 import torch
+from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
 from cartpole_eval import evaluate, learn_sb3
 
 ENV = "CartPole-v1"
@@ -89,15 +89,17 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None,
                         help="env steps for every algo (default: rl-zoo3's, PPO 1e5, A2C 5e5)")
     parser.add_argument("--algos", nargs="+", choices=list(LAB_SPECS), default=list(LAB_SPECS))
+    add_flush_denormal_flag(parser)
     args = parser.parse_args()
-    os.environ["OMP_NUM_THREADS"] = "1"  # one thread for the lab's Session too (util.threads_per_process)
-    torch.set_num_threads(1)
+    pin_one_thread()
     impls = (("slm_lab", run_lab), ("sb3", run_sb3))
     results: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for seed in range(args.seeds):
         for algo in args.algos:
             steps = args.steps or LAB_SPECS[algo][2]
             for name, fn in impls:
+                if name == "sb3":
+                    before_sb3(args.sb3_flush_denormal)
                 wall, ret = fn(algo, seed, steps)
                 results.setdefault((algo, name), []).append((wall, ret))
                 print(f"{algo} {name:8s} seed {seed}: wall {wall:7.1f} s | {steps / wall:7.0f} steps/s | "

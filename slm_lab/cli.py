@@ -101,7 +101,7 @@ def benchmark(
     from slm_lab.experiment.benchmark import benchmark as run_benchmark
 
     rows = run_benchmark(data_dirs or ["data"], out, graph_dir)
-    typer.echo(f"{len(rows)} spec(s) → {out}")
+    typer.echo(f"{len(rows)} spec(s) from runs → {out}")
 
 
 @app.command("random-baseline", help="Measure random-policy returns of envs into the lab's baseline table.")

@@ -7,7 +7,8 @@ whose trial 0 finished (`{spec_name}_t0_trial_metrics_scalar.json`) at the spec'
 Each row gives the trial's `total_reward_ma` and `final_return`, the frame budget, the sessions,
 the wall time (the slowest session's last `wall_t`; sessions run side by side) and the machine
 the run recorded (`_run.machine`, run_data.machine_info). Tables are grouped by env family;
-each trial graph is copied beside the page and linked.
+each trial graph is copied beside the page and linked. A spec with no run under the data
+folders keeps the row (and graph) the page already had.
 """
 
 from __future__ import annotations
@@ -73,6 +74,34 @@ def env_family(env_id: str) -> str:
         if pattern.fullmatch(env_id):
             return family
     return "Other"
+
+
+@dataclass
+class PageRow:
+    """A row of the page as it stands, kept as written while no run of its spec is at hand
+    (a fresh clone, or old run folders deleted): the page is the record of the runs."""
+    spec_file: str
+    spec_name: str
+    family: str
+    line: str
+    graph: str | None  # its graph's file name
+
+
+_PAGE_ROW = re.compile(r"^\| `(?P<name>[^`]+)` \(`(?P<file>[^`]+)`\) \|")
+_GRAPH_LINK = re.compile(r"\[curve\]\((?P<path>[^)]+)\) \|$")
+
+
+def read_page(page: Path) -> list[PageRow]:
+    """The rows of an almanac page write_page wrote, with the env family of their section."""
+    rows: list[PageRow] = []
+    family = None
+    for line in page.read_text().splitlines() if page.exists() else []:
+        if line.startswith("## "):
+            family = line[3:]
+        elif family in FAMILIES and (m := _PAGE_ROW.match(line)):
+            link = _GRAPH_LINK.search(line)
+            rows.append(PageRow(m["file"], m["name"], family, line, Path(link["path"]).name if link else None))
+    return rows
 
 
 def _spec_file_label(spec_file: str | None) -> str:
@@ -201,12 +230,13 @@ def _fmt(x: float) -> str:
     return "?" if not math.isfinite(x) else f"{x:.4g}" if abs(x) < 1000 else f"{x:.0f}"
 
 
-def _graph_names(rows: list[BenchmarkRow]) -> dict[int, str]:
+def _graph_names(rows: list[BenchmarkRow], kept: list[PageRow]) -> dict[int, str]:
     """A distinct file name per row's graph: the spec name, plus a slug of the spec file's path
-    where two spec files have a spec of the same name."""
+    where two spec files have a spec of the same name; none a kept row's graph has."""
     counts: dict[str, int] = {}
-    for row in rows:
+    for row in [*rows, *kept]:
         counts[row.spec_name] = counts.get(row.spec_name, 0) + 1
+    taken = {k.graph for k in kept}
     names: dict[int, str] = {}
     for i, row in enumerate(rows):
         base = row.spec_name
@@ -214,20 +244,25 @@ def _graph_names(rows: list[BenchmarkRow]) -> dict[int, str]:
             label = row.spec_file.removeprefix("slm_lab/spec/").rpartition(".")[0] or row.spec_file
             base += "__" + re.sub(r"[^A-Za-z0-9_-]+", "-", label).strip("-")
         name, n = base, 1
-        while f"{name}_trial_graph.png" in names.values():
+        while f"{name}_trial_graph.png" in {*names.values(), *taken}:
             n += 1
             name = f"{base}_{n}"
         names[i] = f"{name}_trial_graph.png"
     return names
 
 
-def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path | None = None) -> Path:
-    """docs/BENCHMARKS.md: one table per env family; trial graphs copied into `graph_dir`."""
+def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path | None = None,
+               kept: list[PageRow] = ()) -> Path:
+    """docs/BENCHMARKS.md: one table per env family; trial graphs copied into `graph_dir`.
+
+    `kept` rows (specs with no run in `rows`) are written as they were, with their graphs.
+    """
     out = Path(out)
     graph_dir = Path(graph_dir) if graph_dir is not None else out.parent / "benchmarks"
     graph_dir.mkdir(parents=True, exist_ok=True)
-    names = _graph_names(rows)
-    written: set[str] = set()
+    kept = list(kept)
+    names = _graph_names(rows, kept)
+    written: set[str] = {k.graph for k in kept if k.graph}
     lines = [
         "# Benchmarks",
         "",
@@ -237,39 +272,45 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
         "`total_reward_ma` (mean over sessions of the moving average of the last 100 checkpoint "
         "returns) and `final_return` (return at the last checkpoint), the frame budget per session, "
         "the number of sessions (seeds), the wall time of the slowest session (sessions run side by "
-        "side) and the machine the run recorded.",
+        "side) and the machine the run recorded. A spec with no run under the data folders keeps "
+        "the row this page had.",
         "",
         "To add or refresh a row: `slm-lab run SPEC_FILE SPEC_NAME train`, then `slm-lab benchmark`.",
         "",
         f"Page generated on {datetime.now().strftime('%Y-%m-%d')} on {format_machine(machine_info())}.",
         "",
     ]
-    if not rows:
+    if not rows and not kept:
         lines += ["No full train run was found yet.", ""]
     for family in FAMILIES:
-        family_rows = [(i, r) for i, r in enumerate(rows) if r.family == family]
-        if not family_rows:
+        family_lines = [((r.spec_file, r.spec_name), _row_line(r, names[i], graph_dir, out, written))
+                        for i, r in enumerate(rows) if r.family == family]
+        family_lines += [((k.spec_file, k.spec_name), k.line) for k in kept if k.family == family]
+        if not family_lines:
             continue
         lines += [f"## {family}", "",
                   "| spec | algorithm | env | frames | sessions | total_reward_ma | final_return | wall time "
                   "| machine | graph |",
                   "|---|---|---|---:|---:|---:|---:|---:|---|---|"]
-        for i, row in family_rows:
-            link = "–"
-            if row.graph is not None:
-                target = graph_dir / names[i]
-                shutil.copyfile(row.graph, target)
-                written.add(target.name)
-                link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
-            algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"
-            lines.append(
-                f"| `{row.spec_name}` (`{row.spec_file}`) | {algo} | {row.env} | {row.max_frame:,} | "
-                f"{row.sessions} | {_fmt(row.total_reward_ma)} | {_fmt(row.final_return)} | "
-                f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
+        lines += [line for _, line in sorted(family_lines)]
         lines.append("")
     util.atomic_write_text(out, "\n".join(lines))
     _remove_stale_graphs(graph_dir, written)
     return out
+
+
+def _row_line(row: BenchmarkRow, graph_name: str, graph_dir: Path, out: Path, written: set[str]) -> str:
+    """The table line of a run; copies its trial graph beside the page as `graph_name`."""
+    link = "–"
+    if row.graph is not None:
+        target = graph_dir / graph_name
+        shutil.copyfile(row.graph, target)
+        written.add(target.name)
+        link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
+    algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"
+    return (f"| `{row.spec_name}` (`{row.spec_file}`) | {algo} | {row.env} | {row.max_frame:,} | "
+            f"{row.sessions} | {_fmt(row.total_reward_ma)} | {_fmt(row.final_return)} | "
+            f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
 
 
 def _remove_stale_graphs(graph_dir: Path, keep: set[str]) -> None:
@@ -283,6 +324,8 @@ def benchmark(data_dirs: list[str | Path], out: str | Path = "docs/BENCHMARKS.md
               graph_dir: str | Path | None = None) -> list[BenchmarkRow]:
     """Collect the runs and write the page; returns its rows."""
     rows = collect(data_dirs)
-    write_page(rows, out, graph_dir)
-    log.info(f"benchmark: {len(rows)} spec(s) → {out}")
+    have = {(r.spec_file, r.spec_name) for r in rows}
+    kept = [k for k in read_page(Path(out)) if (k.spec_file, k.spec_name) not in have]
+    write_page(rows, out, graph_dir, kept)
+    log.info(f"benchmark: {len(rows)} spec(s) from runs, {len(kept)} row(s) kept from the page → {out}")
     return rows

@@ -48,6 +48,10 @@ class Session:
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
         torch.set_num_threads(util.threads_per_process(spec.meta.max_session))
+        # Adam's second moments of rarely active units decay into subnormal floats, which x86
+        # CPUs handle ~10x slower: flushing them to zero took the Adam step of rl-zoo3's CartPole
+        # DQN net from 685 to 63 µs (cProfile); values below 1.2e-38 carry no training signal
+        torch.set_flush_denormal(True)
         self.env = make_env(spec.env, seed)
         self.agent = Agent(spec, self.env, global_nets)
         meta = spec.meta

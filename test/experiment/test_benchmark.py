@@ -109,6 +109,24 @@ def test_graphs_of_rows_gone_from_the_page_are_removed(data, tmp_path):
     assert len(names) == 6
 
 
+def test_rows_of_specs_without_runs_are_kept_from_the_page(data, tmp_path):
+    out = tmp_path / "BENCHMARKS.md"
+    benchmark.benchmark([data], out)
+    before = out.read_text().splitlines()
+    lunar = next(line for line in before if "ddqn_per_lunar" in line)
+    newer = tmp_path / "newer"
+    fake_run(newer, "ppo_cartpole", "2026_02_01_000000", ma=499.0)  # replaces its row
+    rows = benchmark.benchmark([newer], out)
+    after = out.read_text().splitlines()
+    assert len(rows) == 1 and lunar in after  # kept as written, with its graph
+    assert (tmp_path / "benchmarks" / "ddqn_per_lunar_trial_graph.png").exists()
+    assert any("499" in line for line in after) and not any("| 480 |" in line for line in after)
+    assert any("321" in line for line in after)  # the other spec file's ppo_cartpole stays too
+    assert len([line for line in after if line.startswith("| `")]) == 5
+    graphs = {p.name for p in (tmp_path / "benchmarks").iterdir()}
+    assert len(graphs) == 5 and all(f"(benchmarks/{g})" in out.read_text() for g in graphs)
+
+
 def test_no_runs_gives_a_page_that_says_so(tmp_path):
     out = tmp_path / "B.md"
     assert benchmark.benchmark([tmp_path / "missing"], out) == []

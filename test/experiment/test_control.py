@@ -2,6 +2,7 @@ import json
 
 import pandas as pd
 import pytest
+import torch
 
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
@@ -42,6 +43,15 @@ def test_session_seeds_are_recorded(tmp_path):
     record = json.loads(run_dir.path("", "c_t0_s0_spec.json").read_text())["_run"]
     assert record["seed"] == 4 and record["session"] == 0
     assert json.loads(run_dir.path("", "c_t0_spec.json").read_text())["_run"]["seeds"] == [4]
+
+
+def test_a_session_flushes_subnormal_floats_to_zero(tmp_path):
+    from slm_lab.experiment.control import Session
+
+    torch.set_flush_denormal(False)
+    assert torch.tensor([1e-40]).item() != 0
+    Session(spec(1, seed=4, env="CartPole-v1"), RunDir.create("c", tmp_path), 0, 0, seed=4)
+    assert torch.tensor([1e-40]).item() == 0
 
 
 def hogwild_spec(distributed, max_session=2, max_frame=800):

@@ -1,6 +1,7 @@
 """Search mode: the param space, per-trial specs, and small experiments on a local Ray head."""
 
 import json
+import secrets
 import socket
 import subprocess
 import sys
@@ -73,6 +74,10 @@ def ray_head():
     if not RAY.exists():
         pytest.skip("the ray command is not installed beside this python")
     address = f"127.0.0.1:{_free_port()}"
+    # Ray >= 2.61 makes every cluster ask for a token; one for the head, `ray status` and this process
+    patch = pytest.MonkeyPatch()
+    patch.setenv("RAY_AUTH_MODE", "token")
+    patch.setenv("RAY_AUTH_TOKEN", secrets.token_hex(16))
     head = subprocess.Popen([str(RAY), "start", "--head", "--node-ip-address", "127.0.0.1",
                              "--port", address.rpartition(":")[2], "--include-dashboard=false", "--num-cpus", "2",
                              "--disable-usage-stats", "--block"],
@@ -87,6 +92,7 @@ def ray_head():
             head.wait(timeout=60)
         except subprocess.TimeoutExpired:
             head.kill()
+        patch.undo()
 
 
 def _wait_for_head(address: str, head: subprocess.Popen, timeout: float = 120) -> None:

@@ -113,7 +113,7 @@ class ActorCritic(Reinforce):
         a = self.algorithm_spec
         x = torch.from_numpy(state)
         pdparam = self.forward(x)[0] if self.shared else self.net(x)
-        action, _ = policy_util.sample_action(
+        action = policy_util.sample_action(
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
         return action.numpy()
 
@@ -191,9 +191,13 @@ class ActorCritic(Reinforce):
             loss = policy_loss + val_loss
             self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
         else:
-            self.grad_norm = self.net.train_step(
-                policy_loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
-            self.critic_net.train_step(
-                val_loss, self.optims["critic_net"], self.lr_schedulers["critic_net"], self.clock)
+            self.net.zero_grads(self.optims["net"])
+            self.critic_net.zero_grads(self.optims["critic_net"])
             loss = policy_loss + val_loss
+            # the nets share no parameter: one backward pass gives each the gradient of its own loss
+            loss.backward()
+            self.grad_norm = self.net.step_grads(
+                policy_loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+            self.critic_net.step_grads(
+                val_loss, self.optims["critic_net"], self.lr_schedulers["critic_net"], self.clock)
         return loss.detach()

@@ -155,9 +155,8 @@ def _require_discrete(action_policy: str, action_space: spaces.Space) -> None:
 
 
 def sample_action(action_policy: str, action_pdtype: str, action_space: spaces.Space,
-                  pdparam: torch.Tensor | list[torch.Tensor],
-                  explore_var: float) -> tuple[torch.Tensor, D.Distribution]:
-    """One action per env and the distribution it was judged by (book ch. 4.4 policies).
+                  pdparam: torch.Tensor | list[torch.Tensor], explore_var: float) -> torch.Tensor:
+    """One action per env (book ch. 4.4 policies).
 
     - default: sample from the action pd.
     - random: uniform random actions (explore_var unused).
@@ -166,22 +165,20 @@ def sample_action(action_policy: str, action_pdtype: str, action_space: spaces.S
     - boltzmann: sample from softmax(pdparam / tau), tau = explore_var; it is always a
       Categorical over the scaled logits, whatever the pdtype. Discrete only.
     """
-    if action_policy == "boltzmann":
-        _require_discrete(action_policy, action_space)
-        pd = D.Categorical(logits=pdparam / explore_var)
-        return pd.sample(), pd
-    pd = init_action_pd(action_pdtype, action_space, pdparam)
     if action_policy == "default":
-        return pd.sample(), pd
+        return init_action_pd(action_pdtype, action_space, pdparam).sample()
     if action_policy == "random":
         head = _first(pdparam)
-        return random_action(action_space, head.shape[0], head.device), pd
+        return random_action(action_space, head.shape[0], head.device)
+    if action_policy == "boltzmann":
+        _require_discrete(action_policy, action_space)
+        return D.Categorical(logits=pdparam / explore_var).sample()
     if action_policy == "epsilon_greedy":
         _require_discrete(action_policy, action_space)
         greedy = pdparam.argmax(dim=-1)
         explore = torch.rand(greedy.shape, device=greedy.device) < explore_var
         rand = torch.randint_like(greedy, int(action_space.n))
-        return torch.where(explore, rand, greedy), pd
+        return torch.where(explore, rand, greedy)
     raise LabError(f"unknown action_policy '{action_policy}'; options: {list(ACTION_POLICIES)}")
 
 

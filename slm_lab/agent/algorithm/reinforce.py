@@ -35,7 +35,7 @@ class Reinforce(Algorithm):
     def act(self, state: np.ndarray) -> np.ndarray:
         a = self.algorithm_spec
         pdparam = self.net(torch.from_numpy(state))
-        action, _ = policy_util.sample_action(
+        action = policy_util.sample_action(
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
         return action.numpy()
 

@@ -57,9 +57,8 @@ class SARSA(Algorithm):
     def policy(self, q: torch.Tensor) -> torch.Tensor:
         """Actions of the action policy over Q-values (epsilon_greedy, boltzmann...)."""
         a = self.algorithm_spec
-        action, _ = policy_util.sample_action(a.action_policy, a.action_pdtype, self.env.action_space,
-                                              q, self.explore_var.val)
-        return action
+        return policy_util.sample_action(a.action_policy, a.action_pdtype, self.env.action_space,
+                                         q, self.explore_var.val)
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:

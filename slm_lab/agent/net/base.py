@@ -118,19 +118,41 @@ class Net(nn.Module):
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
                    clock: Any) -> torch.Tensor:
-        """One gradient step on `loss`; returns the total grad norm before clipping (a tensor).
+        """One gradient step on `loss`; returns the total grad norm before clipping (a tensor)."""
+        self.zero_grads(optim)
+        loss.backward()
+        return self.step_grads(loss, optim, lr_scheduler, clock)
+
+    @property
+    def param_list(self) -> list[nn.Parameter]:
+        """The parameters, listed once: walking the modules each step costs more than the clip.
+
+        Safe to keep: moving the net (`to`), loading weights and Hogwild's share_memory all
+        keep the same Parameter objects.
+        """
+        if "_param_list" not in self.__dict__:
+            self.__dict__["_param_list"] = list(self.parameters())
+        return self.__dict__["_param_list"]
+
+    def zero_grads(self, optim: torch.optim.Optimizer) -> None:
+        """Clear this net's gradients, and the global net's that `optim` holds when synced."""
+        for p in self.param_list:
+            p.grad = None
+        if self.global_net is not None:
+            if not _optimises(optim, self.global_net):
+                raise LabError("train_step with global_net needs the global net's optimiser")
+            optim.zero_grad(set_to_none=True)
+
+    def step_grads(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
+                   clock: Any) -> torch.Tensor:
+        """Clip the gradients `loss.backward()` left and step; returns the grad norm before clipping.
 
         With a global net (Hogwild "synced", A3C: Mnih et al. 2016) `optim` is the global net's
         optimiser: this worker's gradients are handed to the global parameters, the
         optimiser steps them, and the worker pulls the updated weights back.
         """
         global_net = self.global_net
-        if global_net is not None and not _optimises(optim, global_net):
-            raise LabError("train_step with global_net needs the global net's optimiser")
-        self.zero_grad(set_to_none=True)
-        optim.zero_grad(set_to_none=True)
-        loss.backward()
-        grad_norm = net_util.clip_grad_norm(self.parameters(), self.clip_grad_val)
+        grad_norm = net_util.clip_grad_norm(self.param_list, self.clip_grad_val)
         if not torch.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
             raise NonFiniteError(f"{'loss' if not torch.isfinite(loss) else 'gradient norm'} is "
                                  f"{float(loss) if not torch.isfinite(loss) else float(grad_norm)} "

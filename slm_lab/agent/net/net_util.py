@@ -236,7 +236,17 @@ def get_optim(net_or_params: nn.Module | torch.Tensor | Iterable[torch.Tensor],
         params = [net_or_params]
     else:
         params = net_or_params
-    return OPTIMS[spec["name"]](params, **{k: v for k, v in spec.items() if k != "name"})
+    cls = OPTIMS[spec["name"]]
+    return cls(params, **{**_kernel_kwargs(cls, spec), **{k: v for k, v in spec.items() if k != "name"}})
+
+
+def _kernel_kwargs(cls: type, spec: dict[str, Any]) -> dict[str, bool]:
+    """fused (else foreach) when the spec names neither: torch's CPU default is a Python loop
+    over the parameters, 3x slower per step on small nets; the update is the same formula."""
+    if "fused" in spec or "foreach" in spec:
+        return {}
+    params = inspect.signature(cls).parameters
+    return {"fused": True} if "fused" in params else {"foreach": True} if "foreach" in params else {}
 
 
 def get_lr_scheduler(optim: torch.optim.Optimizer, lr_scheduler_spec: dict[str, Any] | None,
@@ -268,10 +278,14 @@ def get_loss_fn(loss_spec: dict[str, Any]) -> nn.Module:
 
 def clip_grad_norm(params: Iterable[torch.Tensor], max_norm: float | None) -> torch.Tensor:
     """Total 2-norm of the gradients before clipping (a tensor: no device sync); clip if max_norm."""
-    params = [p for p in params if p.grad is not None]
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.zeros(())
+    # torch's clip_grad_norm_ with its per-device grouping is 2x the cost of these three kernels
+    norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
     if max_norm is not None:
-        return nn.utils.clip_grad_norm_(params, max_norm)
-    return nn.utils.get_total_norm([p.grad for p in params])
+        torch._foreach_mul_(grads, (max_norm / (norm + 1e-6)).clamp(max=1.0))
+    return norm
 
 
 def push_grads(src: nn.Module, dst: nn.Module) -> None:

@@ -14,6 +14,7 @@ from slm_lab.spec import load_spec_dict
 def make_agent(spec_dict: dict, seed: int = 0) -> Agent:
     util.set_random_seed(seed)
     torch.set_num_threads(1)
+    torch.set_flush_denormal(True)  # as Session does
     spec = load_spec_dict(spec_dict)
     return Agent(spec, make_env(spec.env, seed))
 

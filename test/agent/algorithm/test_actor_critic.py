@@ -78,6 +78,30 @@ def test_actor_critic_nets_and_optimisers(shared, use_same_optim, lrs):
     assert pdparam.shape == (3, 2) and v.shape == (3,)
 
 
+def test_separate_nets_step_as_if_each_had_its_own_backward():
+    spec = cartpole_spec(a2c(lam=0.9), A2C_NET, max_frame=100)
+    one, ref = make_agent(spec).algorithm, make_agent(spec).algorithm  # same seed: same weights
+    states, actions = torch.randn(8, 4), torch.randint(0, 2, (8,))
+
+    def losses(alg):
+        pdparam, v = alg.forward(states)
+        pd = torch.distributions.Categorical(logits=pdparam)
+        return -(pd.log_prob(actions) * torch.randn(8, generator=torch.Generator().manual_seed(0))).mean(), \
+            (v ** 2).mean()
+
+    one.step_nets(*losses(one))
+    policy_loss, val_loss = losses(ref)
+    ref.net.train_step(policy_loss, ref.optims["net"], ref.lr_schedulers["net"], ref.clock)
+    ref.critic_net.train_step(val_loss, ref.optims["critic_net"], ref.lr_schedulers["critic_net"], ref.clock)
+    for a, b in zip([*one.net.parameters(), *one.critic_net.parameters()],
+                    [*ref.net.parameters(), *ref.critic_net.parameters()]):
+        assert torch.equal(a, b)
+    assert one.clock.opt_step == ref.clock.opt_step == 2
+    fresh = make_agent(spec).algorithm
+    for net in ("net", "critic_net"):
+        assert not torch.equal(next(getattr(fresh, net).parameters()), next(getattr(one, net).parameters()))
+
+
 def test_running_std_matches_numpy():
     rs, x = RunningStd(), np.random.default_rng(0).normal(3.0, 5.0, 1000).astype(np.float32)
     for chunk in np.split(x, 10):

@@ -81,22 +81,22 @@ def test_init_action_pd_beta_and_mvn():
 
 
 def test_default_policy_shapes():
-    action, pd = policy_util.sample_action("default", "default", DISCRETE, torch.zeros(5, 3), 0.0)
+    action = policy_util.sample_action("default", "default", DISCRETE, torch.zeros(5, 3), 0.0)
     assert action.shape == (5,) and action.dtype == torch.int64
-    action, pd = policy_util.sample_action("default", "default", BOX, [torch.zeros(5, 2)] * 2, 0.0)
+    action = policy_util.sample_action("default", "default", BOX, [torch.zeros(5, 2)] * 2, 0.0)
     assert action.shape == (5, 2)
 
 
 def test_epsilon_greedy_eps_zero_is_argmax():
     q = torch.tensor([[1.0, 5.0, 2.0], [9.0, 0.0, 1.0], [0.0, 0.0, 3.0]])
-    action, _ = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 0.0)
+    action = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 0.0)
     assert torch.equal(action, torch.tensor([1, 0, 2]))
 
 
 def test_epsilon_greedy_eps_one_is_uniform():
     torch.manual_seed(0)
     q = torch.tensor([[0.0, 10.0, 0.0]]).repeat(30000, 1)
-    action, _ = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 1.0)
+    action = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 1.0)
     freq = torch.bincount(action, minlength=3).float() / len(action)
     assert torch.allclose(freq, torch.full((3,), 1 / 3), atol=0.02)
 
@@ -104,29 +104,26 @@ def test_epsilon_greedy_eps_one_is_uniform():
 def test_epsilon_greedy_mixes_per_env():
     torch.manual_seed(0)
     q = torch.tensor([[0.0, 10.0, 0.0]]).repeat(30000, 1)
-    action, _ = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 0.3)
+    action = policy_util.sample_action("epsilon_greedy", "Argmax", DISCRETE, q, 0.3)
     # greedy 1 with prob 0.7 + 0.3 / 3 = 0.8
     assert (action == 1).float().mean() == pytest.approx(0.8, abs=0.02)
 
 
 def test_boltzmann_probs_are_softmax_over_tau():
     x = torch.tensor([[1.0, 2.0, 4.0]])
-    _, pd = policy_util.sample_action("boltzmann", "Categorical", DISCRETE, x, 2.0)
     # softmax([0.5, 1, 2]) = exp([0.5, 1, 2]) / (1.6487 + 2.7183 + 7.3891)
     expected = torch.tensor([[1.6487, 2.7183, 7.3891]]) / 11.7561
-    assert torch.allclose(pd.probs, expected, atol=1e-4)
     torch.manual_seed(0)
-    action, _ = policy_util.sample_action("boltzmann", "Categorical", DISCRETE,
-                                          x.repeat(30000, 1), 2.0)
+    action = policy_util.sample_action("boltzmann", "Categorical", DISCRETE, x.repeat(30000, 1), 2.0)
     freq = torch.bincount(action, minlength=3).float() / len(action)
     assert torch.allclose(freq, expected[0], atol=0.02)
 
 
 def test_random_policy_shapes_and_bounds():
     torch.manual_seed(1)
-    action, _ = policy_util.sample_action("random", "default", DISCRETE, torch.zeros(6, 3), 0.0)
+    action = policy_util.sample_action("random", "default", DISCRETE, torch.zeros(6, 3), 0.0)
     assert action.shape == (6,) and ((action >= 0) & (action < 3)).all()
-    action, _ = policy_util.sample_action("random", "default", BOX, [torch.zeros(6, 2)] * 2, 0.0)
+    action = policy_util.sample_action("random", "default", BOX, [torch.zeros(6, 2)] * 2, 0.0)
     assert action.shape == (6, 2) and ((action >= -2) & (action <= 2)).all()
 
 

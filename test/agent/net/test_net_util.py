@@ -49,6 +49,14 @@ def test_get_optim_and_aliases():
     assert net_util.get_optim(log_alpha, {"name": "Adam", "lr": 3e-4}).param_groups[0]["params"][0] is log_alpha
 
 
+def test_get_optim_picks_one_kernel_unless_the_spec_says():
+    net = nn.Linear(2, 1)
+    assert net_util.get_optim(net, {"name": "Adam", "lr": 1e-3}).defaults["fused"] is True
+    assert net_util.get_optim(net, {"name": "RMSprop", "lr": 1e-3}).defaults["foreach"] is True
+    spec = {"name": "Adam", "lr": 1e-3, "foreach": False}
+    assert net_util.get_optim(net, spec).defaults["fused"] is None
+
+
 def test_unknown_optim_kwarg_names_it_with_hint():
     with pytest.raises(ValidationError, match=r"optim_spec[\s\S]*'Adam' has no parameter 'lrr' \(did you mean 'lr'\?\)"):
         net_spec(optim_spec={"name": "Adam", "lrr": 0.01})
@@ -154,6 +162,16 @@ def test_clip_grad_norm_without_clip_reports_norm():
     # d/dw = x = 3, d/db = 1: norm sqrt(10)
     assert net_util.clip_grad_norm(layer.parameters(), None) == pytest.approx(10 ** 0.5)
     assert layer.weight.grad.item() == 3.0
+
+
+def test_clip_grad_norm_scales_to_max_norm_and_reports_the_norm_before():
+    layer = linear(1.0, 0.0)
+    layer(torch.tensor([[0.75]])).sum().backward()
+    # grads (0.75, 1): norm 1.25; clipped to 0.5 they are scaled by 0.5 / (1.25 + 1e-6)
+    assert net_util.clip_grad_norm(layer.parameters(), 0.5).item() == pytest.approx(1.25)
+    assert layer.weight.grad.item() == pytest.approx(0.3) and layer.bias.grad.item() == pytest.approx(0.4)
+    assert net_util.clip_grad_norm(layer.parameters(), 5.0).item() == pytest.approx(0.5)  # under: unchanged
+    assert layer.bias.grad.item() == pytest.approx(0.4)
 
 
 def test_lookahead_moves_slow_weights_every_k_steps():

@@ -1,0 +1,24 @@
+"""What every benchmark script does alike, so that the lab and Stable-Baselines3 run comparably."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import torch
+
+
+def pin_one_thread() -> None:
+    """One torch thread on both sides (OMP_NUM_THREADS reaches the lab's Session too)."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    torch.set_num_threads(1)
+
+
+def add_flush_denormal_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sb3-flush-denormal", action="store_true",
+                        help="give SB3 the lab's flush-to-zero of subnormal floats too (default: SB3 as it ships)")
+
+
+def before_sb3(flush_denormal: bool) -> None:
+    """The lab's Session sets torch.set_flush_denormal(True) for its thread; SB3 does not."""
+    torch.set_flush_denormal(flush_denormal)
