@@ -13,7 +13,6 @@ from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
-import torch
 
 from slm_lab.agent.agent import Agent
 from slm_lab.agent.hogwild import GlobalNets
@@ -47,11 +46,7 @@ class Session:
         self.on_eval = on_eval  # e.g. a Ray Tune report; called with each eval row
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
-        torch.set_num_threads(util.threads_per_process(spec.meta.max_session))
-        # Adam's second moments of rarely active units decay into subnormal floats, which x86
-        # CPUs handle ~10x slower: flushing them to zero took the Adam step of rl-zoo3's CartPole
-        # DQN net from 685 to 63 µs (cProfile); values below 1.2e-38 carry no training signal
-        torch.set_flush_denormal(True)
+        util.init_torch(util.threads_per_process(spec.meta.max_session))
         self.env = make_env(spec.env, seed)
         self.agent = Agent(spec, self.env, global_nets)
         meta = spec.meta

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
@@ -13,8 +12,7 @@ from slm_lab.spec import load_spec_dict
 
 def make_agent(spec_dict: dict, seed: int = 0) -> Agent:
     util.set_random_seed(seed)
-    torch.set_num_threads(1)
-    torch.set_flush_denormal(True)  # as Session does
+    util.init_torch(1)
     spec = load_spec_dict(spec_dict)
     return Agent(spec, make_env(spec.env, seed))
 
