@@ -294,9 +294,26 @@ def push_grads(src: nn.Module, dst: nn.Module) -> None:
         d.grad = s.grad
 
 
+def _params(m: nn.Module) -> list[torch.Tensor]:
+    """The parameters in registration order (a Net lists them once)."""
+    params = getattr(m, "param_list", None)
+    return list(m.parameters()) if params is None else params
+
+
+def _weights(m: nn.Module) -> list[torch.Tensor]:
+    return [*_params(m), *m.buffers()]
+
+
+@torch.no_grad()
 def copy(src: nn.Module, dst: nn.Module) -> None:
-    """dst <- src: parameters and buffers (hard target-net update), across devices too."""
-    dst.load_state_dict(src.state_dict())
+    """dst <- src: parameters and buffers (hard target-net update), across devices too.
+
+    One foreach copy: load_state_dict builds and checks two dicts, 8x the time on small nets.
+    """
+    src_w, dst_w = _weights(src), _weights(dst)
+    if len(src_w) != len(dst_w) or any(s.shape != d.shape for s, d in zip(src_w, dst_w)):
+        raise LabError(f"cannot copy {type(src).__name__} into {type(dst).__name__}: their weights differ in shape")
+    torch._foreach_copy_(dst_w, src_w)
 
 
 @torch.no_grad()
@@ -308,8 +325,7 @@ def polyak_update(src: nn.Module, dst: nn.Module, coef: float) -> None:
     target <- polyak_coef * net + (1 - polyak_coef) * target: SAC's tau = 0.005 moves the
     target slowly; coef 1 is a hard copy, 0 leaves the target unchanged.
     """
-    for s, d in zip(src.parameters(), dst.parameters()):
-        d.lerp_(s, coef)
+    torch._foreach_lerp_(_params(dst), _params(src), coef)
 
 
 # --- checkpoints ---

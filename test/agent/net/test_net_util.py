@@ -127,6 +127,16 @@ def test_copy():
     assert dst.weight.item() == 2.0 and dst.bias.item() == 1.0
 
 
+def test_copy_takes_buffers_and_refuses_other_shapes():
+    src, dst = nn.BatchNorm1d(3), nn.BatchNorm1d(3)
+    src.running_mean.fill_(0.5)
+    src.num_batches_tracked.fill_(7)
+    net_util.copy(src, dst)
+    assert dst.running_mean.tolist() == [0.5] * 3 and dst.num_batches_tracked.item() == 7
+    with pytest.raises(LabError, match="differ in shape"):
+        net_util.copy(nn.Linear(1, 1), nn.Linear(1, 3))
+
+
 def test_polyak_update_weights_source():
     src, dst = linear(2.0, 1.0), linear(10.0, -1.0)
     net_util.polyak_update(src, dst, 0.1)
