@@ -14,6 +14,15 @@ def pin_one_thread() -> None:
     torch.set_num_threads(1)
 
 
+def add_seed_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seeds", type=int, default=3, help="how many seeds")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1")
+
+
+def seed_range(args: argparse.Namespace) -> range:
+    return range(args.first_seed, args.first_seed + args.seeds)
+
+
 def add_flush_denormal_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sb3-flush-denormal", action="store_true",
                         help="give SB3 the lab's flush-to-zero of subnormal floats too (default: SB3 as it ships)")

@@ -5,7 +5,7 @@ run on one CPU thread, seeds interleaved so that a busy machine slows both alike
 agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an optional extra:
 
     pip install -e '.[benchmark]'
-    python benchmarks/dqn_vs_sb3.py [--seeds 3] [--steps 50000]
+    python benchmarks/dqn_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps 50000]
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
+from bench_util import add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range
 from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
@@ -78,13 +78,13 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=3)
+    add_seed_flags(parser)
     parser.add_argument("--steps", type=int, default=50_000, help="env steps (rl-zoo3: 5e4)")
     add_flush_denormal_flag(parser)
     args = parser.parse_args()
     pin_one_thread()
     results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
-    for seed in range(args.seeds):
+    for seed in seed_range(args):
         for name, fn in (("slm_lab", run_lab), ("sb3", run_sb3)):
             if name == "sb3":
                 before_sb3(args.sb3_flush_denormal)

@@ -12,7 +12,7 @@ agent is then evaluated DETERMINISTICALLY (argmax action) for 10 episodes on fre
 Stable-Baselines3 is an optional extra:
 
     pip install -e '.[benchmark]'
-    python benchmarks/ppo_a2c_vs_sb3.py [--seeds 3] [--steps N] [--algos ppo a2c]
+    python benchmarks/ppo_a2c_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps N] [--algos ppo a2c]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
+from bench_util import add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range
 from cartpole_eval import evaluate, learn_sb3
 
 ENV = "CartPole-v1"
@@ -85,7 +85,7 @@ def run_sb3(algo: str, seed: int, steps: int) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=3)
+    add_seed_flags(parser)
     parser.add_argument("--steps", type=int, default=None,
                         help="env steps for every algo (default: rl-zoo3's, PPO 1e5, A2C 5e5)")
     parser.add_argument("--algos", nargs="+", choices=list(LAB_SPECS), default=list(LAB_SPECS))
@@ -94,7 +94,7 @@ def main() -> None:
     pin_one_thread()
     impls = (("slm_lab", run_lab), ("sb3", run_sb3))
     results: dict[tuple[str, str], list[tuple[float, float]]] = {}
-    for seed in range(args.seeds):
+    for seed in seed_range(args):
         for algo in args.algos:
             steps = args.steps or LAB_SPECS[algo][2]
             for name, fn in impls:
