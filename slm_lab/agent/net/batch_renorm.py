@@ -44,7 +44,9 @@ class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
         if not self.training:
             x_hat = (x - self.running_mean) / (self.running_var + self.eps).sqrt()
             return self.weight * x_hat + self.bias
-        mean, var = x.mean(0), x.var(0, unbiased=False)
+        mean = x.mean(0)
+        centered = x - mean
+        var = (centered * centered).mean(0)  # not x.var(0): torch's strided var kernel is 10x slower on CPU
         std = (var + self.eps).sqrt()
         running_std = (self.running_var + self.eps).sqrt()
         with torch.no_grad():
@@ -56,5 +58,5 @@ class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
             self.running_mean.lerp_(mean, self.momentum)
             self.running_var.lerp_(var, self.momentum)
             self.steps += 1
-        x_hat = (x - mean) / std * r + d
+        x_hat = centered / std * r + d
         return self.weight * x_hat + self.bias
