@@ -42,15 +42,15 @@ class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.training:
-            x_hat = (x - self.running_mean) / (self.running_var + self.eps).sqrt()
-            return self.weight * x_hat + self.bias
-        mean = x.mean(0)
-        centered = x - mean
-        var = (centered * centered).mean(0)  # not x.var(0): torch's strided var kernel is 10x slower on CPU
-        std = (var + self.eps).sqrt()
-        running_std = (self.running_var + self.eps).sqrt()
+            scale = self.weight * (self.running_var + self.eps).rsqrt()
+            return torch.addcmul(self.bias - self.running_mean * scale, x, scale)
         with torch.no_grad():
+            mean = x.mean(0)
+            centered = x - mean
+            var = (centered * centered).mean(0)  # not x.var(0): torch's strided var kernel is 10x slower on CPU
+            std = (var + self.eps).sqrt()
             if self.steps >= self.warmup_steps:
+                running_std = (self.running_var + self.eps).sqrt()
                 r = (std / running_std).clamp(1.0 / self.r_max, self.r_max)
                 d = ((mean - self.running_mean) / running_std).clamp(-self.d_max, self.d_max)
             else:
@@ -58,5 +58,27 @@ class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
             self.running_mean.lerp_(mean, self.momentum)
             self.running_var.lerp_(var, self.momentum)
             self.steps += 1
-        x_hat = centered / std * r + d
-        return self.weight * x_hat + self.bias
+        return _BatchRenorm.apply(x, centered.mul_(std.reciprocal()), std, r, d, self.weight, self.bias)
+
+
+class _BatchRenorm(torch.autograd.Function):
+    """y = w (x̂ r + d) + b with x̂ = (x − μ_B) / σ_B; backward is batch norm's, scaled by r.
+
+    Hand-written: autograd's graph of the same ops takes twice as long on CPU (forward and
+    backward of a 512×256 batch: 1325 vs 598 µs), and the critics run four of them per update.
+    """
+
+    @staticmethod
+    def forward(ctx, x, x_hat, std, r, d, weight, bias):
+        ctx.save_for_backward(x_hat, std, r, d, weight)
+        return torch.addcmul(torch.addcmul(bias, weight, d), x_hat, weight * r)
+
+    @staticmethod
+    def backward(ctx, g):
+        x_hat, std, r, d, weight = ctx.saved_tensors
+        n = g.shape[0]
+        g_sum, gx_sum = g.sum(0), (g * x_hat).sum(0)
+        scale = weight * r / std
+        # ∂L/∂x = (w r / σ_B)(g − mean(g) − x̂ mean(g x̂)), batch norm's gradient with r, d constant
+        grad_x = torch.addcmul(g, x_hat, -gx_sum / n).mul_(scale).sub_(g_sum / n * scale)
+        return grad_x, None, None, None, None, r * gx_sum + d * g_sum, g_sum
