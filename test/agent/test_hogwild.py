@@ -26,13 +26,13 @@ class _Algorithm:
         self.optims = {"net": net_util.get_optim(self.nets["net"], {"name": optim, "lr": 0.05, **kwargs})}
 
 
-def _worker(global_nets: GlobalNets, head: int, seed: int) -> None:
-    """One Hogwild worker: STEPS train_steps on a loss that only head `head` of the output feeds."""
+def _worker(global_nets: GlobalNets, head: int, seed: int, steps: int = STEPS) -> None:
+    """One Hogwild worker: `steps` train_steps on a loss that only head `head` of the output feeds."""
     torch.manual_seed(seed)
     net, optim = global_nets.attach("net", make_net(seed))
     clock = Clock(max_frame=1)
     sched = net_util.NoOpLRScheduler(optim)
-    for _ in range(STEPS):
+    for _ in range(steps):
         loss = net(torch.randn(16, 3))[:, head].pow(2).mean()
         net.train_step(loss, optim, sched, clock)
 
@@ -87,10 +87,24 @@ def test_lookahead_travels_to_a_worker_with_its_inner_optimiser_and_slow_weights
     global_nets = GlobalNets.from_algorithm(algorithm, "shared")
     copy = pickle.loads(pickle.dumps(global_nets))
     optim = copy.optims["net"]
-    assert global_nets.optims["net"].steps.is_shared() and global_nets.optims["net"].slow[0].is_shared()
-    assert int(optim.steps) == 0 and len(optim.slow) == len(list(copy.nets["net"].parameters()))
+    assert global_nets.optims["net"].slow[0].is_shared()
+    assert optim.steps == 0 and len(optim.slow) == len(list(copy.nets["net"].parameters()))
     assert optim.inner.param_groups is optim.param_groups
     assert optim.param_groups[0]["params"][0] is next(copy.nets["net"].parameters())
+
+
+def test_lookahead_workers_count_their_own_steps_as_the_original_lab():
+    global_nets = GlobalNets.from_algorithm(_Algorithm(optim="Lookahead", optimizer="SGD", k=2), "shared")
+    slow = global_nets.optims["net"].slow
+    before = [w.clone() for w in slow]
+    ctx = mp.get_context("spawn")
+    for h in (0, 1):  # one step each, one after the other: two global steps, but neither worker's k-th
+        proc = ctx.Process(target=_worker, args=(global_nets, h, 10 + h, 1))
+        proc.start()
+        proc.join(timeout=120)
+        assert proc.exitcode == 0
+    assert all(torch.equal(a, b) for a, b in zip(before, slow))  # a shared count would have synced
+    assert not all(torch.equal(a, p) for a, p in zip(before, global_nets.nets["net"].parameters()))
 
 
 def test_synced_worker_starts_from_the_global_weights_and_keeps_its_own_parameters():

@@ -52,14 +52,14 @@ class Lookahead(torch.optim.Optimizer):
         super().__init__(self.inner.param_groups, self.inner.defaults)
         self.param_groups, self.state = self.inner.param_groups, self.inner.state
         self.k, self.alpha = k, alpha
-        self.steps = torch.zeros((), dtype=torch.int64)  # a tensor, so Hogwild workers can share one count
+        self.steps = 0  # an int: each Hogwild worker counts its own steps (see share_memory)
         self.slow = [p.detach().clone() for g in self.param_groups for p in g["params"]]
 
     @torch.no_grad()
     def step(self, closure=None):
         loss = self.inner.step(closure)
         self.steps += 1
-        if int(self.steps) % self.k == 0:
+        if self.steps % self.k == 0:
             fast = [p for g in self.param_groups for p in g["params"]]
             for slow, p in zip(self.slow, fast):
                 slow.lerp_(p, self.alpha)
@@ -74,12 +74,13 @@ class Lookahead(torch.optim.Optimizer):
 
     @torch.no_grad()
     def share_memory(self) -> None:
-        """Hogwild: step count and slow weights in shared memory, restarted from the current weights.
+        """Hogwild: the slow weights in shared memory, restarted from the current weights.
 
-        With one shared count the slow weights sync every k steps of the global agent, not
-        every k steps of each worker.
+        The step count stays each worker's own, as in the original lab (a Python int per
+        process): every worker syncs the shared weights after each k of its own steps, so n
+        workers sync about n times per k steps of the global agent.
         """
-        self.steps.zero_().share_memory_()
+        self.steps = 0
         fast = [p for g in self.param_groups for p in g["params"]]
         for slow, p in zip(self.slow, fast):
             slow.copy_(p).share_memory_()
