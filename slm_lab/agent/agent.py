@@ -20,7 +20,7 @@ class Agent:
         agent_spec = spec.agent
         self.memory = MEMORIES[agent_spec.memory.name](agent_spec.memory, agent_spec.algorithm, env)
         self.algorithm = ALGORITHMS[agent_spec.algorithm.name](spec, self.memory, env, global_nets)
-        self.metrics = MetricsTracker(env, self.algorithm)
+        self.metrics = MetricsTracker(env, self.algorithm, separate_eval=bool(spec.meta.rigorous_eval))
 
     def act(self, state: np.ndarray) -> np.ndarray:
         return self.algorithm.act(state)

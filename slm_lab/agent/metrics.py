@@ -16,16 +16,22 @@ COLUMNS = [
 class MetricsTracker:
     """Collects `train` rows (every log_frequency frames) and `eval` rows (every eval_frequency).
 
-    Rows are made only at checkpoints, so reading values that may sync a device is fine here.
+    Without a separate eval (`meta.rigorous_eval`), the eval rows ARE the train rows, as the
+    original lab's eval_df is its train_df then: the metrics average returns logged every
+    log_frequency frames. Rows are made only at checkpoints, so reading values that may sync a
+    device is fine here.
     """
 
-    def __init__(self, env, algorithm):
+    def __init__(self, env, algorithm, separate_eval: bool = False):
         self.env, self.algorithm = env, algorithm
-        self.rows: dict[str, list[dict]] = {"train": [], "eval": []}
+        train: list[dict] = []
+        self.rows: dict[str, list[dict]] = {"train": train, "eval": [] if separate_eval else train}
+        self.separate_eval = separate_eval
         self._last = {"train": (0, 0.0), "eval": (0, 0.0)}  # (frame, wall_t) at the last row
 
     def add_row(self, kind: str, total_reward: float | None = None) -> dict:
         """Append a row of `kind` ('train' or 'eval'); `total_reward` overrides the env's."""
+        assert kind == "train" or self.separate_eval, "eval rows are the train rows without a separate eval"
         clock = self.env.clock
         frame, wall_t = clock.frame, clock.wall_t
         last_frame, last_wall = self._last[kind]
@@ -47,7 +53,9 @@ class MetricsTracker:
 
     def load_df(self, kind: str, df: pd.DataFrame) -> None:
         """Continue from a saved dataframe (resume)."""
-        self.rows[kind] = df.to_dict("records")
+        if kind == "eval" and not self.separate_eval:
+            return  # the train rows
+        self.rows[kind][:] = df.to_dict("records")
         if len(df):
             self._last[kind] = (int(df["frame"].iloc[-1]), float(df["wall_t"].iloc[-1]))
 

@@ -35,8 +35,9 @@ class Session:
     """The book's control loop (Algorithm 1.1), batched over `num_envs`, with checkpoints.
 
     Log checkpoints (every log_frequency frames) add a train row; eval checkpoints (every
-    eval_frequency) add an eval row and write the dataframes, the model files and the resume
-    checkpoint, in that order, each atomically.
+    eval_frequency) add an eval row when `rigorous_eval` is set (else the train rows are the
+    eval rows, as in the original lab) and write the dataframes, the model files and the
+    resume checkpoint, in that order, each atomically.
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
@@ -53,6 +54,7 @@ class Session:
         self.log_frequency = meta.log_frequency or meta.eval_frequency
         self.eval_frequency = meta.eval_frequency
         self.best_ma = -np.inf
+        self.saved_frame = -1  # the frame of the last eval checkpoint
         self.rigorous_eval = RigorousEval(spec, seed, self.env) if meta.rigorous_eval else None
         self.resume_path = run_dir.path("model", f"{self.prename}_resume.pt")
         if resume:
@@ -82,7 +84,10 @@ class Session:
         self.progress.close()
         if stop:
             self._interrupted(stop.signum)
-        if not agent.metrics.rows["eval"] or agent.metrics.rows["eval"][-1]["frame"] != clock.frame:
+        train_rows = agent.metrics.rows["train"]
+        if not train_rows or train_rows[-1]["frame"] != clock.frame:
+            self._log_checkpoint()  # the last frame is always logged, evaluated and saved
+        if self.saved_frame != clock.frame:
             self._eval_checkpoint()
         return self._finish()
 
@@ -99,19 +104,24 @@ class Session:
         log.log(logging.DEBUG if self.progress.active else logging.INFO,
                 f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
                 f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | loss {row['loss']:.4g}")
+        if not self.rigorous_eval and self.on_eval is not None:
+            self.on_eval(row)  # the train rows are the eval rows
 
     def _eval_checkpoint(self) -> None:
-        ret = self.rigorous_eval(self.agent) if self.rigorous_eval else None
-        row = self.agent.metrics.add_row("eval", total_reward=ret)
+        """Score (with rigorous_eval), then save the dataframes, the models and the resume state."""
+        rows = self.agent.metrics.rows["eval"]
+        if self.rigorous_eval:
+            rows = [self.agent.metrics.add_row("eval", total_reward=self.rigorous_eval(self.agent))]
+            if self.on_eval is not None:
+                self.on_eval(rows[-1])
         self._save_dfs()
         prepath = str(self.run_dir.path("model", self.prename))
         self.agent.save(prepath)
-        if row["total_reward_ma"] > self.best_ma:
-            self.best_ma = row["total_reward_ma"]
+        if rows and rows[-1]["total_reward_ma"] > self.best_ma:
+            self.best_ma = rows[-1]["total_reward_ma"]
             self.agent.save(f"{prepath}_ckpt-best")
         self._save_resume()
-        if self.on_eval is not None:
-            self.on_eval(row)
+        self.saved_frame = self.env.clock.frame
 
     def _save_dfs(self) -> None:
         for kind in ("train", "eval"):
@@ -128,7 +138,7 @@ class Session:
         state = checkpoint.load(self.resume_path)
         session_state = checkpoint.restore(state, self.agent, self.env)
         self.best_ma = session_state["best_ma"]
-        frame = session_state["frame"]
+        frame = self.saved_frame = session_state["frame"]
         for kind in ("train", "eval"):
             path = self.run_dir.path("info", f"{self.prename}_session_df_{kind}.csv")
             df = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=analysis.COLUMNS)

@@ -80,3 +80,17 @@ def test_a_hogwild_trial_trains_one_global_agent_on_a_split_frame_budget(tmp_pat
     assert global_df["frame"].iloc[-1] == 800 and global_df["opt_step"].iloc[-1] > 0
     assert metrics["frame"] == 800 and metrics["num_sessions"] == 2
     assert run_dir.path("", "h_t0_trial_graph_mean_returns.png").exists()
+
+
+def test_without_rigorous_eval_the_metrics_come_from_the_log_rows(tmp_path):
+    from slm_lab.experiment.control import Session
+
+    s = spec(1, seed=4, env="CartPole-v1")
+    s.env.max_frame, s.meta.log_frequency, s.meta.eval_frequency = 300, 20, 100
+    session = Session(s, RunDir.create("c", tmp_path), 0, 0, seed=4)
+    metrics = session.run()
+    train = pd.read_csv(tmp_path.glob("c_*/info/c_t0_s0_session_df_train.csv").__next__())
+    assert train["frame"].tolist() == list(range(20, 301, 20))
+    assert pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_eval.csv"))).equals(train)
+    assert metrics["total_reward_ma"] == pytest.approx(train["total_reward"].mean())
+    assert metrics["final_return"] == pytest.approx(train["total_reward"].iloc[-1])

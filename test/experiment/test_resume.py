@@ -56,11 +56,12 @@ def test_sigkill_then_resume_to_a_larger_max_frame(tmp_path):
     wait_for_rows(tmp_path, 3, proc)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert eval_frames(tmp_path)[:3] == [1000, 2000, 3000]  # readable after the kill
+    assert eval_frames(tmp_path)[:3] == [500, 1000, 1500]  # readable after the kill
     result = run(tmp_path, write_spec(tmp_path, 12_000), "s", "train@latest")
     assert result.returncode == 0, result.stderr
     assert "resumes at frame" in result.stderr
-    assert eval_frames(tmp_path) == list(range(1000, 12_001, 1000))
+    # no rigorous_eval: the eval rows are the train rows (every log_frequency), as the original's
+    assert eval_frames(tmp_path) == list(range(500, 12_001, 500))
     train = pd.read_csv(next(tmp_path.glob("data/s_*/info/s_t0_s0_session_df_train.csv")))["frame"].tolist()
     assert train == list(range(500, 12_001, 500))
     metrics = json.loads(next(tmp_path.glob("data/s_*/s_t0_trial_metrics_scalar.json")).read_text())
