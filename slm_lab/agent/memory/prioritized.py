@@ -5,8 +5,9 @@
 Priorities live in a sum tree (numpy, O(log n) update and sampling, batched over the whole
 batch with one vectorised pass per tree level). New transitions get the largest priority seen
 so far, so each is replayed at least once. β anneals linearly from `beta` to 1 over
-`beta_anneal_frame` frames (default: env.max_frame). `importance_sampling: false` leaves the
-weights out, as the original lab and the book did.
+`beta_anneal_frame` frames (default: env.max_frame). The weights are off by default, as in the
+original lab and the book, so that their spec files train as they did there;
+`importance_sampling: true` (the lab's own specs) turns them on.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class PrioritizedReplay(Replay):
     class Spec(Replay.Spec):
         alpha: float = Field(0.6, ge=0.0)
         epsilon: float = Field(1e-4, ge=0.0)
-        importance_sampling: bool = True
+        importance_sampling: bool = False  # the original lab's PER had no weights
         beta: float = Field(0.4, ge=0.0, le=1.0)
         beta_anneal_frame: int | None = Field(None, ge=1)
 

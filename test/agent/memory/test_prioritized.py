@@ -60,7 +60,8 @@ def test_priorities_from_td_errors():
 
 
 def test_importance_sampling_weights():
-    mem = make(max_size=4, batch_size=2, cls=PrioritizedReplay, beta=0.5, beta_anneal_frame=100)
+    mem = make(max_size=4, batch_size=2, cls=PrioritizedReplay, importance_sampling=True, beta=0.5,
+               beta_anneal_frame=100)
     for t in range(4):
         step(mem, t)
     mem.tree.update(np.arange(4), np.array([1.0, 1.0, 1.0, 5.0]))
@@ -76,8 +77,8 @@ def test_importance_sampling_weights():
     np.testing.assert_allclose(mem.is_weights(np.array([0, 3])), [1.0, 0.2], rtol=1e-6)
 
 
-def test_importance_sampling_off_gives_ones():
-    mem = make(max_size=4, batch_size=2, cls=PrioritizedReplay, importance_sampling=False)
+def test_importance_sampling_is_off_by_default_as_in_the_original_lab():
+    mem = make(max_size=4, batch_size=2, cls=PrioritizedReplay)
     for t in range(4):
         step(mem, t)
     assert mem.sample()["weights"].tolist() == [1.0, 1.0]
