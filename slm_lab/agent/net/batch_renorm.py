@@ -4,8 +4,9 @@ Training normalises by the batch statistics, corrected towards the running ones:
 
     x̂ = (x − μ_B) / σ_B · r + d,   r = clip(σ_B / σ, 1/r_max, r_max),   d = clip((μ_B − μ) / σ, ±d_max)
 
-with r and d treated as constants (no gradient). For the first `warmup_steps` training
-forwards r = 1 and d = 0 (plain batch norm) while the running statistics settle. Evaluation
+with r and d treated as constants (no gradient). Over the first `warmup_steps` training forwards
+the clips open linearly, r_max from 1 and d_max from 0 (plain batch norm at the start) to their
+full values, as in the original lab's layer, while the running statistics settle. Evaluation
 uses the running statistics, so a single state can be evaluated.
 """
 
@@ -49,12 +50,12 @@ class LazyBatchRenorm1d(nn.modules.lazy.LazyModuleMixin, nn.Module):
             centered = x - mean
             var = (centered * centered).mean(0)  # not x.var(0): torch's strided var kernel is 10x slower on CPU
             std = (var + self.eps).sqrt()
-            if self.steps >= self.warmup_steps:
-                running_std = (self.running_var + self.eps).sqrt()
-                r = (std / running_std).clamp(1.0 / self.r_max, self.r_max)
-                d = ((mean - self.running_mean) / running_std).clamp(-self.d_max, self.d_max)
-            else:
-                r, d = torch.ones_like(std), torch.zeros_like(mean)
+            # a tensor, so no device sync
+            ramp = (self.steps / self.warmup_steps).clamp(max=1.0) if self.warmup_steps else self.steps.new_ones(())
+            r_max, d_max = 1.0 + ramp * (self.r_max - 1.0), ramp * self.d_max
+            running_std = (self.running_var + self.eps).sqrt()
+            r = torch.minimum(torch.maximum(std / running_std, r_max.reciprocal()), r_max)
+            d = torch.minimum(torch.maximum((mean - self.running_mean) / running_std, -d_max), d_max)
             self.running_mean.lerp_(mean, self.momentum)
             self.running_var.lerp_(var, self.momentum)
             self.steps += 1

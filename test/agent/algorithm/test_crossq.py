@@ -1,3 +1,5 @@
+import copy
+
 import torch
 
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
@@ -23,10 +25,11 @@ def test_crossq_has_no_target_nets_and_one_joint_forward():
     alg = make_agent(spec(max_frame=100)).algorithm
     assert alg.target_pairs() == [] and set(alg.nets) == {"net", "q1_net", "q2_net"}
     s, s2 = torch.randn(8, 4), torch.randn(8, 4)
+    before = copy.deepcopy(alg.q1_net)  # a training forward moves the running statistics
     q, q_next = alg.joint_q(alg.q1_net, s, None, s2, None)
     assert q.shape == (8, 2) and q_next.shape == (8, 2)
     # the halves share the batch statistics: the same as one forward of the concatenation
-    assert torch.allclose(torch.cat([q, q_next]), alg.q1_net(torch.cat([s, s2])))
+    assert torch.allclose(torch.cat([q, q_next]), before.train()(torch.cat([s, s2])))
 
 
 def test_crossq_learns_discrete_cartpole():

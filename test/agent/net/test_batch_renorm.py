@@ -22,6 +22,17 @@ def test_batch_renorm_clips_r_and_d():
     assert torch.allclose(bn(x), torch.tensor([[-1.0], [2.0]]))
 
 
+def test_batch_renorm_warmup_opens_the_clips_linearly():
+    bn = LazyBatchRenorm1d(momentum=0.0, eps=0.0, warmup_steps=4)  # full clips: r_max 3, d_max 5
+    x = torch.tensor([[0.0], [8.0]])  # batch mean 4, σ_B 4; running mean 0, var 1: r = 4, d = 4 unclipped
+    assert torch.allclose(bn(x), torch.tensor([[-1.0], [1.0]]))  # step 0: r_max 1, d_max 0
+    bn(x)
+    # step 2 of 4: r_max = 1 + 0.5 · 2 = 2, d_max = 0.5 · 5 = 2.5 → x̂ = [−1, 1] · 2 + 2.5
+    assert torch.allclose(bn(x), torch.tensor([[0.5], [4.5]]))
+    bn(x)
+    assert torch.allclose(bn(x), torch.tensor([[1.0], [7.0]]))  # step 4: r clipped to 3, d = 4 within 5
+
+
 def test_batch_renorm_gradient_treats_r_and_d_as_constants():
     bn = LazyBatchRenorm1d(momentum=0.0, eps=0.0, warmup_steps=0)
     x = torch.tensor([[1.0], [3.0]], requires_grad=True)
