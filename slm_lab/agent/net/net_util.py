@@ -255,7 +255,8 @@ def get_lr_scheduler(optim: torch.optim.Optimizer, lr_scheduler_spec: dict[str, 
     """The lr scheduler of the spec (NoOpLRScheduler for null), stepped once per train_step.
 
     'LinearToZero' {"frame": F} scales lr by max(0, 1 - clock.frame / F): it reads the clock,
-    so it is right however often it is stepped and after a resume.
+    so it is right however often it is stepped and after a resume. The original lab's factor had
+    no max(0, ·), so past F frames its lr turned negative (gradient ascent); here lr stays 0.
     """
     spec = check_lr_scheduler_spec(lr_scheduler_spec)
     if spec is None:
