@@ -109,11 +109,9 @@ class Session:
 
     def _eval_checkpoint(self) -> None:
         """Score (with rigorous_eval), then save the dataframes, the models and the resume state."""
-        rows = self.agent.metrics.rows["eval"]
         if self.rigorous_eval:
-            rows = [self.agent.metrics.add_row("eval", total_reward=self.rigorous_eval(self.agent))]
-            if self.on_eval is not None:
-                self.on_eval(rows[-1])
+            self.agent.metrics.add_row("eval", total_reward=self.rigorous_eval(self.agent))
+        rows = self.agent.metrics.rows["eval"]
         self._save_dfs()
         prepath = str(self.run_dir.path("model", self.prename))
         self.agent.save(prepath)
@@ -122,6 +120,8 @@ class Session:
             self.agent.save(f"{prepath}_ckpt-best")
         self._save_resume()
         self.saved_frame = self.env.clock.frame
+        if self.rigorous_eval and self.on_eval is not None:
+            self.on_eval(rows[-1])
 
     def _save_dfs(self) -> None:
         for kind in ("train", "eval"):
