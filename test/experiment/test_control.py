@@ -89,7 +89,7 @@ def test_without_rigorous_eval_the_metrics_come_from_the_log_rows(tmp_path):
     s.env.max_frame, s.meta.log_frequency, s.meta.eval_frequency = 300, 20, 100
     session = Session(s, RunDir.create("c", tmp_path), 0, 0, seed=4)
     metrics = session.run()
-    train = pd.read_csv(tmp_path.glob("c_*/info/c_t0_s0_session_df_train.csv").__next__())
+    train = pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_train.csv")))
     assert train["frame"].tolist() == list(range(20, 301, 20))
     assert pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_eval.csv"))).equals(train)
     assert metrics["total_reward_ma"] == pytest.approx(train["total_reward"].mean())
