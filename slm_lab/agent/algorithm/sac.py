@@ -9,9 +9,10 @@ policy are computed exactly instead of sampled:
     J_π    = E[α log π(a|s) − min_i Q_i(s, a)],  a = f(ε; s) reparameterised
     J_α    = E[−α (log π(a|s) + H̄)]       H̄: target entropy, −dim(A) or 0.98 log|A|
 
-Box actions are a = low + (tanh(u) + 1)/2 · (high − low), u ~ N(μ, σ), with the change of
-variables log π(a) = log N(u) − Σ log(1 − tanh² u) − Σ log((high − low)/2). The Q-nets see a
-scaled back to [−1, 1]. Target nets Q̄ follow by polyak averaging (net.polyak_coef) after each
+Box actions are u ~ N(μ, σ), a = tanh(u) in [−1, 1], with the change of variables
+log π(a) = log N(u) − Σ log(1 − tanh² u) (Haarnoja et al. 2018, appendix C). The env gets
+a rescaled to [low, high]; π, its entropy target −dim(A) and the Q-nets all live on [−1, 1],
+as in the original lab, Stable-Baselines3 and the CrossQ reference code. Target nets Q̄ follow by polyak averaging (net.polyak_coef) after each
 gradient step, or by copy every net.update_frequency frames when update_type is "replace".
 """
 
@@ -30,13 +31,12 @@ from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.net import NETS, net_util
 
 
-def tanh_log_prob(pd: torch.distributions.Distribution, u: torch.Tensor,
-                  log_scale: torch.Tensor) -> torch.Tensor:
-    """log π(a) of a = center + scale · tanh(u): log p(u) − Σ [log(1 − tanh² u) + log scale].
+def tanh_log_prob(pd: torch.distributions.Distribution, u: torch.Tensor) -> torch.Tensor:
+    """log π(a) of a = tanh(u): log p(u) − Σ log(1 − tanh² u).
 
     log(1 − tanh² u) = 2 (log 2 − u − softplus(−2u)) is exact and stays finite for large |u|.
     """
-    log_det = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u)) + log_scale
+    log_det = 2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))
     return pd.log_prob(u) - log_det.sum(-1)
 
 
@@ -84,7 +84,6 @@ class SoftActorCritic(Algorithm):
             return
         low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
         self.action_center, self.action_scale = (high + low) / 2, (high - low) / 2
-        self.log_action_scale = self.action_scale.log()
 
     def _critic_dims(self, env) -> tuple[int | tuple, int]:
         if self.is_discrete:
@@ -140,7 +139,7 @@ class SoftActorCritic(Algorithm):
     def sample_log_prob(self, pd, reparam: bool) -> tuple[torch.Tensor, torch.Tensor]:
         """(a in [−1, 1] for the Q-nets, log π(a|s)) of a fresh Box sample."""
         u = pd.rsample() if reparam else pd.sample()
-        return torch.tanh(u), tanh_log_prob(pd, u, self.log_action_scale)
+        return torch.tanh(u), tanh_log_prob(pd, u)
 
     def calc_q(self, q_net, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Q(s, ·) (batch, n) for discrete; Q(s, a) (batch,) for Box with a in [−1, 1]."""

@@ -28,14 +28,13 @@ def test_alpha_loss_by_hand():
 
 def test_tanh_log_prob_correction_by_hand():
     pd = D.Independent(D.Normal(torch.zeros(1, 1), torch.ones(1, 1)), 1)
-    log_scale = torch.tensor([math.log(2.0)])  # Box [−2, 2]
-    # u 0: log N(0) = −½ ln 2π = −0.918939; log(1 − tanh² 0) = 0; − ln 2 → −1.612086
-    assert tanh_log_prob(pd, torch.zeros(1, 1), log_scale).item() == pytest.approx(-1.612086, abs=1e-5)
+    # u 0: log N(0) = −½ ln 2π = −0.918939; log(1 − tanh² 0) = 0 → −0.918939
+    assert tanh_log_prob(pd, torch.zeros(1, 1)).item() == pytest.approx(-0.918939, abs=1e-5)
     # u 1: log N(1) = −1.418939; 1 − tanh² 1 = 1 − 0.761594² = 0.419974, ln = −0.867562
-    #   → −1.418939 + 0.867562 − 0.693147 = −1.244524
-    assert tanh_log_prob(pd, torch.ones(1, 1), log_scale).item() == pytest.approx(-1.244524, abs=1e-5)
+    #   → −1.418939 + 0.867562 = −0.551377
+    assert tanh_log_prob(pd, torch.ones(1, 1)).item() == pytest.approx(-0.551377, abs=1e-5)
     # stays finite where 1 − tanh² u underflows to 0 in float32
-    assert torch.isfinite(tanh_log_prob(pd, torch.full((1, 1), 30.0), log_scale)).all()
+    assert torch.isfinite(tanh_log_prob(pd, torch.full((1, 1), 30.0))).all()
 
 
 SAC_NET = {"type": "MLPNet", "hid_layers": [64, 64], "optim_spec": {"name": "Adam", "lr": 1e-3},
