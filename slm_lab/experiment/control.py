@@ -157,10 +157,14 @@ class Session:
         eval_df = self.agent.metrics.df("eval")
         metrics = analysis.calc_session_metrics(eval_df, get_random_baseline(self.env.name))
         util.atomic_write_json(self.run_dir.path("info", f"{self.prename}_session_metrics_scalar.json"), metrics)
-        for kind in ("train", "eval"):
-            plot.plot_session(self.agent.metrics.df(kind),
-                              self.run_dir.path("graph", f"{self.prename}_session_graph_{kind}.png"),
-                              f"{self.prename} ({kind})")
+        graph = {kind: self.run_dir.path("graph", f"{self.prename}_session_graph_{kind}.png")
+                 for kind in ("train", "eval")}
+        if self.agent.metrics.separate_eval:
+            for kind, path in graph.items():
+                plot.plot_session(self.agent.metrics.df(kind), path, f"{self.prename} ({kind})")
+        else:  # the eval rows are the train rows: one graph, drawn once
+            plot.plot_session(self.agent.metrics.df("train"), graph["train"], self.prename)
+            shutil.copyfile(graph["train"], graph["eval"])
         self._close()
         return metrics
 

@@ -56,8 +56,11 @@ class VanillaDQN(SARSA):
         q_sa = self.net(batch["states"]).gather(-1, batch["actions"].long().unsqueeze(-1)).squeeze(-1)
         with torch.no_grad():
             next_q = self.eval_net(batch["next_states"])
-            select_q = next_q if self.select_net is self.eval_net else self.select_net(batch["next_states"])
-            next_q_max = next_q.gather(-1, select_q.argmax(dim=-1, keepdim=True)).squeeze(-1)
+            if self.select_net is self.eval_net:
+                next_q_max = next_q.amax(dim=-1)
+            else:
+                select = self.select_net(batch["next_states"]).argmax(dim=-1, keepdim=True)
+                next_q_max = next_q.gather(-1, select).squeeze(-1)
             target = batch["rewards"] + gamma * (~batch["terminateds"]) * next_q_max
         losses = self.loss_fn(q_sa, target)
         weights = batch.get("weights")
@@ -69,8 +72,8 @@ class VanillaDQN(SARSA):
             return NAN
         a = self.algorithm_spec
         total = torch.zeros((), device=self.device)
-        for _ in range(a.training_iter):
-            batch = self.to_device(self.memory.sample())
+        for batch in self.memory.sample_batches(a.training_iter):
+            batch = self.to_device(batch)
             for _ in range(a.training_batch_iter):
                 loss, td_error = self.calc_q_loss(batch)
                 self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"],

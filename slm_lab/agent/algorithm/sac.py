@@ -194,8 +194,8 @@ class SoftActorCritic(Algorithm):
         if not self.memory.ready:
             return NAN
         total = torch.zeros(())
-        for _ in range(self.training_iter):
-            total += self.train_step(self.memory.sample())
+        for batch in self.memory.sample_batches(self.training_iter):
+            total += self.train_step(batch)
         self.loss = total / self.training_iter
         return self.loss
 
@@ -221,7 +221,7 @@ class SoftActorCritic(Algorithm):
     def step_alpha(self, alpha_loss: torch.Tensor) -> None:
         self.alpha_optim.zero_grad(set_to_none=True)
         alpha_loss.backward()
-        self.alpha_optim.step()
+        net_util.optim_step(self.alpha_optim)
         if self.algorithm_spec.log_alpha_max is not None:
             with torch.no_grad():
                 self.log_alpha.clamp_(max=self.algorithm_spec.log_alpha_max)

@@ -12,6 +12,8 @@ original lab and the book, so that their spec files train as they did there;
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import torch
 from pydantic import Field
@@ -99,10 +101,12 @@ class PrioritizedReplay(Replay):
         # a float round-off may land on an empty leaf; clamp to the filled range
         return np.minimum(idxs, self.size * self.num_envs - 1)
 
-    def sample(self) -> dict[str, torch.Tensor]:
-        batch = super().sample()
-        batch["weights"] = torch.from_numpy(self.is_weights(self.batch_idxs))
-        return batch
+    def sample_batches(self, n: int) -> Iterator[dict[str, torch.Tensor]]:
+        """One batch at a time: each is drawn after the priorities of the one before changed."""
+        for _ in range(n):
+            batch = next(super().sample_batches(1))
+            batch["weights"] = torch.from_numpy(self.is_weights(self.batch_idxs))
+            yield batch
 
     def is_weights(self, idxs: np.ndarray) -> np.ndarray:
         """w_i = (N · P(i))^-β normalised by the batch's largest weight; ones when turned off."""

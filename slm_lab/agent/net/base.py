@@ -159,7 +159,7 @@ class Net(nn.Module):
                                  f"at optimiser step {clock.opt_step}")
         if global_net is not None:
             net_util.push_grads(self, global_net)
-        optim.step()
+        net_util.optim_step(optim)
         if global_net is not None:
             net_util.copy(global_net, self)
         lr_scheduler.step()

@@ -92,3 +92,15 @@ def test_cer_and_state_dict():
     other = make(max_size=8, batch_size=3, cls=PrioritizedReplay, use_cer=True)
     other.load_state_dict(mem.state_dict())
     assert other.tree.total == mem.tree.total == 5.0
+
+
+def test_sample_batches_draws_each_batch_after_the_last_priority_update():
+    mem = make(max_size=4, batch_size=8, cls=PrioritizedReplay, alpha=1.0, epsilon=0.0)
+    for t in range(4):
+        step(mem, t)
+    mem.tree.update(np.arange(4), np.array([1.0, 0.0, 0.0, 0.0]))
+    drawn = []
+    for _ in mem.sample_batches(2):
+        drawn.append(sorted(set(mem.batch_idxs.tolist())))
+        mem.tree.update(np.array([0, 2]), np.array([0.0, 5.0]))  # as a training step would: row 2 only
+    assert drawn == [[0], [2]]

@@ -139,3 +139,25 @@ def test_sample_shapes(batch_size):
     batch = mem.sample()
     assert batch["states"].shape == (batch_size, 2) and batch["actions"].shape == (batch_size,)
     assert batch["states"][:, 0].max() <= 9
+
+
+@pytest.mark.parametrize("use_cer", [False, True])
+@pytest.mark.parametrize("gather_floats", [1 << 22, 8])  # one gather; a chunk of 2 batches (2 × 2 × 2 floats)
+def test_sample_batches_are_the_batches_of_successive_samples(monkeypatch, use_cer, gather_floats):
+    monkeypatch.setattr("slm_lab.agent.memory.replay.GATHER_FLOATS", gather_floats)
+
+    def filled():
+        mem = make(max_size=16, batch_size=2, use_cer=use_cer)
+        for t in range(10):
+            step(mem, t)
+        return mem
+
+    one_by_one, batched = filled(), filled()
+    np.random.seed(3)
+    expected = [one_by_one.sample() for _ in range(5)]
+    np.random.seed(3)
+    got = list(batched.sample_batches(5))
+    for e, g in zip(expected, got, strict=True):
+        assert {k: v.tolist() for k, v in g.items()} == {k: v.tolist() for k, v in e.items()}
+    if use_cer:  # the newest transition (t = 9) ends the first batch only
+        assert got[0]["rewards"][-1] == 9.0 and batched.last_sample_seen == batched.seen_size
