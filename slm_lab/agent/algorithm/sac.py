@@ -29,6 +29,7 @@ from pydantic import Field
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.net import NETS, net_util
+from slm_lab.agent.net.optim_step import optim_step
 
 
 def tanh_log_prob(pd: torch.distributions.Distribution, u: torch.Tensor) -> torch.Tensor:
@@ -221,7 +222,7 @@ class SoftActorCritic(Algorithm):
     def step_alpha(self, alpha_loss: torch.Tensor) -> None:
         self.alpha_optim.zero_grad(set_to_none=True)
         alpha_loss.backward()
-        net_util.optim_step(self.alpha_optim)
+        optim_step(self.alpha_optim)
         if self.algorithm_spec.log_alpha_max is not None:
             with torch.no_grad():
                 self.log_alpha.clamp_(max=self.algorithm_spec.log_alpha_max)

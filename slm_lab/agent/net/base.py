@@ -9,6 +9,7 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from slm_lab.agent.net import net_util
+from slm_lab.agent.net.optim_step import optim_step
 from slm_lab.lib.error import LabError
 from slm_lab.spec.base import SpecModel
 
@@ -159,7 +160,7 @@ class Net(nn.Module):
                                  f"at optimiser step {clock.opt_step}")
         if global_net is not None:
             net_util.push_grads(self, global_net)
-        net_util.optim_step(optim)
+        optim_step(optim)
         if global_net is not None:
             net_util.copy(global_net, self)
         lr_scheduler.step()
