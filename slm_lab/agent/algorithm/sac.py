@@ -12,8 +12,9 @@ policy are computed exactly instead of sampled:
 Box actions are u ~ N(μ, σ), a = tanh(u) in [−1, 1], with the change of variables
 log π(a) = log N(u) − Σ log(1 − tanh² u) (Haarnoja et al. 2018, appendix C). The env gets
 a rescaled to [low, high]; π, its entropy target −dim(A) and the Q-nets all live on [−1, 1],
-as in the original lab, Stable-Baselines3 and the CrossQ reference code. Target nets Q̄ follow by polyak averaging (net.polyak_coef) after each
-gradient step, or by copy every net.update_frequency frames when update_type is "replace".
+as in the original lab, Stable-Baselines3 and the CrossQ reference code. Target nets Q̄
+follow by polyak averaging (net.polyak_coef) after each gradient step, or by copy every
+net.update_frequency frames when update_type is "replace".
 """
 
 from __future__ import annotations
