@@ -17,9 +17,33 @@ from slm_lab.spec.base import ScheduleSpec
 
 # log-std is clamped before exp so that a diverging net cannot give 0 or inf scale (CleanRL range)
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+# torch's per-construction argument checks cost 10% of a PPO minibatch step on CartPole; the lab
+# already stops at the first non-finite loss or gradient norm (NonFiniteError), so they are off
+NO_CHECKS = {"validate_args": False}
 
 
-class Argmax(D.Categorical):
+class Categorical(D.Categorical):
+    """torch's Categorical from logits, built and sampled with fewer kernels (the act and loss path).
+
+    The logits are normalised by one log_softmax (torch's logsumexp runs six kernels), and a
+    sample is a Gumbel-max draw, argmax(logits − log E) with E ~ Exp(1): exact, and 2× faster
+    than torch's multinomial on a batch of envs. log_prob, entropy and probs are torch's.
+    """
+
+    def __init__(self, logits: torch.Tensor, validate_args: bool | None = None):
+        # what D.Categorical.__init__ sets, less its logsumexp
+        self.logits = self._param = F.log_softmax(logits, dim=-1)
+        self._num_events = logits.shape[-1]
+        D.Distribution.__init__(self, logits.shape[:-1], validate_args=validate_args)
+
+    def sample(self, sample_shape: torch.Size = torch.Size()) -> torch.Tensor:
+        shape = torch.Size(sample_shape) + self.logits.shape
+        with torch.no_grad():
+            noise = torch.empty(shape, dtype=self.logits.dtype, device=self.logits.device).exponential_()
+            return (self.logits - noise.log()).argmax(dim=-1)
+
+
+class Argmax(Categorical):
     """The greedy policy as a distribution: sample() is argmax of logits (DQN's greedy action).
 
     log_prob and entropy are those of softmax(logits), so they stay informative for logging.
@@ -45,13 +69,13 @@ class GumbelSoftmax(D.RelaxedOneHotCategorical):
         return super().sample(sample_shape).argmax(dim=-1)
 
     def log_prob(self, value: torch.Tensor) -> torch.Tensor:
-        return D.Categorical(logits=self.logits).log_prob(value)
+        return Categorical(self.logits, **NO_CHECKS).log_prob(value)
 
     def entropy(self) -> torch.Tensor:
-        return D.Categorical(logits=self.logits).entropy()
+        return Categorical(self.logits, **NO_CHECKS).entropy()
 
 
-DISCRETE_PDS = {"Categorical": D.Categorical, "Argmax": Argmax, "GumbelSoftmax": GumbelSoftmax}
+DISCRETE_PDS = {"Categorical": Categorical, "Argmax": Argmax, "GumbelSoftmax": GumbelSoftmax}
 CONTINUOUS_PDS = {"Normal": D.Normal, "Beta": D.Beta, "MultivariateNormal": D.MultivariateNormal,
                   "Gumbel": D.Gumbel}
 DEFAULT_PDTYPE = {spaces.Discrete: "Categorical", spaces.Box: "Normal"}
@@ -118,14 +142,26 @@ def init_action_pd(action_pdtype: str, action_space: spaces.Space,
     """
     name, is_discrete = _resolve_pdtype(action_pdtype, action_space)
     if is_discrete:
-        return DISCRETE_PDS[name](logits=pdparam)
+        return DISCRETE_PDS[name](logits=pdparam, **NO_CHECKS)
     a, raw = _split_pdparam(pdparam)
     if name == "Beta":
-        return D.Independent(D.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(raw)), 1)
+        return D.Independent(D.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(raw), **NO_CHECKS), 1, **NO_CHECKS)
     scale = raw.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
     if name == "MultivariateNormal":
-        return D.MultivariateNormal(a, scale_tril=torch.diag_embed(scale))
-    return D.Independent(CONTINUOUS_PDS[name](a, scale), 1)
+        return D.MultivariateNormal(a, scale_tril=torch.diag_embed(scale), **NO_CHECKS)
+    return D.Independent(CONTINUOUS_PDS[name](a, scale, **NO_CHECKS), 1, **NO_CHECKS)
+
+
+def entropy_bonus(pd: D.Distribution, coef: float) -> tuple[torch.Tensor | float, torch.Tensor]:
+    """(β · mean H[π], the bonus a policy loss subtracts; mean H[π], detached, for the logs).
+
+    With β = 0 the entropy is only logged: computed without gradient, it adds no backward work.
+    """
+    if coef == 0:
+        with torch.no_grad():
+            return 0.0, pd.entropy().mean()
+    entropy = pd.entropy().mean()
+    return coef * entropy, entropy.detach()
 
 
 def _first(pdparam: torch.Tensor | list[torch.Tensor]) -> torch.Tensor:
@@ -172,7 +208,7 @@ def sample_action(action_policy: str, action_pdtype: str, action_space: spaces.S
         return random_action(action_space, head.shape[0], head.device)
     if action_policy == "boltzmann":
         _require_discrete(action_policy, action_space)
-        return D.Categorical(logits=pdparam / explore_var).sample()
+        return Categorical(pdparam / explore_var, **NO_CHECKS).sample()
     if action_policy == "epsilon_greedy":
         _require_discrete(action_policy, action_space)
         greedy = pdparam.argmax(dim=-1)

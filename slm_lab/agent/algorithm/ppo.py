@@ -74,10 +74,8 @@ class PPO(ActorCritic):
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
         # standardised per minibatch, as baselines and SB3 do
         advs = math_util.standardize(mb["advs"]) if a.normalize_advantages else mb["advs"]
-        entropy = pd.entropy().mean()
-        self.entropy = entropy.detach()
-        policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) \
-            - self.entropy_coef.val * entropy
+        bonus, self.entropy = policy_util.entropy_bonus(pd, self.entropy_coef.val)
+        policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) - bonus
         if a.clip_vloss or a.clip_val_loss:
             v_targets = math_util.symlog(mb["v_targets"]) if a.symlog else mb["v_targets"]
             val_loss = a.val_loss_coef * clipped_val_loss(raw_v, mb["old_raw_v"], v_targets, eps)
@@ -92,7 +90,9 @@ class PPO(ActorCritic):
         n = data["advs"].shape[0]
         total, count = torch.zeros(()), 0
         for _ in range(a.training_epoch):
-            for idx in torch.randperm(n).split(min(a.minibatch_size, n)):
+            # one minibatch of the whole rollout needs no shuffle: its losses are means
+            parts = torch.randperm(n).split(a.minibatch_size) if a.minibatch_size < n else [slice(None)]
+            for idx in parts:
                 policy_loss, val_loss = self.calc_minibatch_loss({k: v[idx] for k, v in data.items()})
                 total += self.step_nets(policy_loss, val_loss)
                 count += 1

@@ -49,10 +49,10 @@ class Reinforce(Algorithm):
             rets = math_util.center(rets)
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         policy_loss = -(pd.log_prob(batch["actions"][valid]) * rets).mean()
-        entropy = pd.entropy().mean()
-        loss = policy_loss - self.entropy_coef.val * entropy
+        bonus, self.entropy = policy_util.entropy_bonus(pd, self.entropy_coef.val)
+        loss = policy_loss - bonus
         self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
-        self.loss, self.entropy = loss.detach(), entropy.detach()
+        self.loss = loss.detach()
         return self.loss
 
     def update(self) -> None:

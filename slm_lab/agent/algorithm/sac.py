@@ -216,7 +216,7 @@ class SoftActorCritic(Algorithm):
         self.update_targets()
         return loss
 
-    def step(self, name: str, loss: torch.Tensor) -> torch.Tensor:
+    def step(self, name: str, loss: torch.Tensor) -> float:
         # the actor's loss reaches the critics' grads too; each net clears its own before stepping
         return self.nets[name].train_step(loss, self.optims[name], self.lr_schedulers[name], self.clock)
 

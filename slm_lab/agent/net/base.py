@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, Literal
 
 import torch
@@ -118,8 +119,8 @@ class Net(nn.Module):
         return outs if self.multi_head else outs[0]
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any) -> torch.Tensor:
-        """One gradient step on `loss`; returns the total grad norm before clipping (a tensor)."""
+                   clock: Any) -> float:
+        """One gradient step on `loss`; returns the total grad norm before clipping."""
         self.zero_grads(optim)
         loss.backward()
         return self.step_grads(loss, optim, lr_scheduler, clock)
@@ -145,7 +146,7 @@ class Net(nn.Module):
             optim.zero_grad(set_to_none=True)
 
     def step_grads(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any) -> torch.Tensor:
+                   clock: Any) -> float:
         """Clip the gradients `loss.backward()` left and step; returns the grad norm before clipping.
 
         With a global net (Hogwild "synced", A3C: Mnih et al. 2016) `optim` is the global net's
@@ -154,9 +155,9 @@ class Net(nn.Module):
         """
         global_net = self.global_net
         grad_norm = net_util.clip_grad_norm(self.param_list, self.clip_grad_val)
-        if not torch.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
+        if not math.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
             raise NonFiniteError(f"{'loss' if not torch.isfinite(loss) else 'gradient norm'} is "
-                                 f"{float(loss) if not torch.isfinite(loss) else float(grad_norm)} "
+                                 f"{float(loss) if not torch.isfinite(loss) else grad_norm} "
                                  f"at optimiser step {clock.opt_step}")
         if global_net is not None:
             net_util.push_grads(self, global_net)

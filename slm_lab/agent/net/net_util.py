@@ -278,16 +278,22 @@ def get_loss_fn(loss_spec: dict[str, Any]) -> nn.Module:
 # --- training helpers ---
 
 
-def clip_grad_norm(params: Iterable[torch.Tensor], max_norm: float | None) -> torch.Tensor:
-    """Total 2-norm of the gradients before clipping (a tensor: no device sync); clip if max_norm."""
+def clip_grad_norm(params: Iterable[torch.Tensor], max_norm: float | None) -> float:
+    """Total 2-norm of the gradients before clipping; above max_norm they are scaled down to it.
+
+    torch's clip_grad_norm_ always rescales, by 1 when under the limit. Reading the norm first
+    (free on CPU; on a GPU the one sync the NaN check needs anyway) skips that pass over the
+    gradients, and the check reads the same float: 45 of the 880 µs of a DQN update on CartPole.
+    """
     grads = [p.grad for p in params if p.grad is not None]
     if not grads:
-        return torch.zeros(())
-    # torch's clip_grad_norm_ with its per-device grouping is 2x the cost of these three kernels
+        return 0.0
     norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
     if max_norm is not None:
-        torch._foreach_mul_(grads, (max_norm / (norm + 1e-6)).clamp(max=1.0))
-    return norm
+        coef = max_norm / (norm + 1e-6)
+        if coef < 1.0:  # False for a NaN norm: the caller stops on it
+            torch._foreach_mul_(grads, coef)
+    return float(norm)
 
 
 def push_grads(src: nn.Module, dst: nn.Module) -> None:

@@ -13,8 +13,8 @@ BOX = spaces.Box(low=-2.0, high=2.0, shape=(2,), dtype=np.float32)
 
 
 @pytest.mark.parametrize("pdtype, space, cls", [
-    ("default", DISCRETE, D.Categorical),
-    ("Categorical", DISCRETE, D.Categorical),
+    ("default", DISCRETE, policy_util.Categorical),
+    ("Categorical", DISCRETE, policy_util.Categorical),
     ("Argmax", DISCRETE, policy_util.Argmax),
     ("GumbelSoftmax", DISCRETE, policy_util.GumbelSoftmax),
     ("default", BOX, D.Normal),
@@ -50,6 +50,39 @@ def test_init_action_pd_discrete():
     argmax_pd = policy_util.init_action_pd("Argmax", DISCRETE, logits)
     assert torch.equal(argmax_pd.sample(), torch.tensor([2, 0]))
     assert argmax_pd.sample((4,)).shape == (4, 2)
+
+
+def test_categorical_matches_torch():
+    logits = torch.tensor([[0.0, 1.0, 2.0], [3.0, 0.0, 0.0], [1e4, 0.0, -1e4]])
+    ours, torchs = policy_util.Categorical(logits), D.Categorical(logits=logits)
+    actions = torch.tensor([2, 0, 1])
+    for name in ("logits", "probs"):
+        assert torch.allclose(getattr(ours, name), getattr(torchs, name))
+    assert torch.allclose(ours.log_prob(actions), torchs.log_prob(actions))
+    assert torch.allclose(ours.entropy(), torchs.entropy())
+    assert ours.batch_shape == torchs.batch_shape and ours.sample((5,)).shape == (5, 3)
+
+
+def test_categorical_gumbel_max_samples_follow_the_probs():
+    torch.manual_seed(0)
+    probs = torch.tensor([0.1, 0.2, 0.7])
+    draws = policy_util.Categorical(probs.log().expand(4, 3)).sample((50_000,))
+    freq = torch.bincount(draws.flatten(), minlength=3).float() / draws.numel()
+    # 200k draws: the standard error of each frequency is under 0.0011
+    assert torch.allclose(freq, probs, atol=0.005)
+
+
+def test_entropy_bonus_by_hand():
+    logits = torch.tensor([[0.0, 0.0], [0.0, float(np.log(3.0))]], requires_grad=True)
+    pd = policy_util.init_action_pd("Categorical", spaces.Discrete(2), logits)
+    # H(1/2, 1/2) = log 2 = 0.693147; H(1/4, 3/4) = -(0.25 log 0.25 + 0.75 log 0.75) = 0.562335
+    mean_h = (0.693147 + 0.562335) / 2
+    bonus, entropy = policy_util.entropy_bonus(pd, 0.1)
+    assert bonus.item() == pytest.approx(0.1 * mean_h, abs=1e-6) and bonus.requires_grad
+    assert entropy.item() == pytest.approx(mean_h, abs=1e-6) and not entropy.requires_grad
+    # with no bonus the entropy is only logged: nothing for the backward pass
+    bonus, entropy = policy_util.entropy_bonus(pd, 0.0)
+    assert bonus == 0.0 and entropy.item() == pytest.approx(mean_h, abs=1e-6) and not entropy.requires_grad
 
 
 def test_init_action_pd_normal_sums_log_prob_over_action_dims():

@@ -92,7 +92,7 @@ def test_train_step_reduces_regression_loss(clock):
         grad_norm = net.train_step(loss_fn(net(x), y), optim, lr_scheduler, clock)
     assert loss_fn(net(x), y).item() < 0.1 * first
     assert clock.opt_step == 100
-    assert isinstance(grad_norm, torch.Tensor) and grad_norm.ndim == 0
+    assert isinstance(grad_norm, float) and grad_norm > 0
 
 
 def test_train_step_clips_grad_norm(clock):

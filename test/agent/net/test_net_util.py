@@ -1,3 +1,5 @@
+import math
+
 import pytest
 import torch
 from pydantic import ValidationError
@@ -178,10 +180,17 @@ def test_clip_grad_norm_scales_to_max_norm_and_reports_the_norm_before():
     layer = linear(1.0, 0.0)
     layer(torch.tensor([[0.75]])).sum().backward()
     # grads (0.75, 1): norm 1.25; clipped to 0.5 they are scaled by 0.5 / (1.25 + 1e-6)
-    assert net_util.clip_grad_norm(layer.parameters(), 0.5).item() == pytest.approx(1.25)
+    assert net_util.clip_grad_norm(layer.parameters(), 0.5) == pytest.approx(1.25)
     assert layer.weight.grad.item() == pytest.approx(0.3) and layer.bias.grad.item() == pytest.approx(0.4)
-    assert net_util.clip_grad_norm(layer.parameters(), 5.0).item() == pytest.approx(0.5)  # under: unchanged
+    assert net_util.clip_grad_norm(layer.parameters(), 5.0) == pytest.approx(0.5)  # under: unchanged
     assert layer.bias.grad.item() == pytest.approx(0.4)
+
+
+def test_clip_grad_norm_reports_a_nan_norm_without_scaling():
+    layer = linear(1.0, 0.0)
+    layer(torch.tensor([[float("nan")]])).sum().backward()
+    assert math.isnan(net_util.clip_grad_norm(layer.parameters(), 0.5))
+    assert layer.bias.grad.item() == 1.0
 
 
 def test_lookahead_moves_slow_weights_every_k_steps():
