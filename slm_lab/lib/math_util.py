@@ -96,10 +96,13 @@ def calc_nstep_returns(rewards: torch.Tensor, terminateds: torch.Tensor, truncat
     not_term = 1.0 - terminateds.to(rewards.dtype)
     cut = truncateds.to(rewards.dtype).clone()
     cut[-1] = 1.0
+    # R_t = own_t + carry_t R_{t+1}: all but the recursion computed for every step at once
+    own = rewards + gamma * not_term * cut * next_v_preds
+    carry = gamma * not_term * (1.0 - cut)
     returns = torch.empty_like(rewards)
     future = torch.zeros_like(rewards[0])
     for t in reversed(range(rewards.shape[0])):
-        future = rewards[t] + gamma * not_term[t] * (cut[t] * next_v_preds[t] + (1.0 - cut[t]) * future)
+        future = own[t] + carry[t] * future
         returns[t] = future
     return returns
 
@@ -117,10 +120,11 @@ def calc_gaes(rewards: torch.Tensor, terminateds: torch.Tensor, truncateds: torc
     not_term = 1.0 - terminateds.to(rewards.dtype)
     not_done = not_term * (1.0 - truncateds.to(rewards.dtype))
     deltas = rewards + gamma * not_term * next_v_preds - v_preds
+    carry = gamma * lam * not_done
     gaes = torch.empty_like(rewards)
     future = torch.zeros_like(rewards[0])
     for t in reversed(range(rewards.shape[0])):
-        future = deltas[t] + gamma * lam * not_done[t] * future
+        future = deltas[t] + carry[t] * future
         gaes[t] = future
     return gaes
 

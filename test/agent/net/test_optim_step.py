@@ -3,12 +3,13 @@ import torch
 from torch import nn
 
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.optim_step import _fused_adam_groups, optim_step
+from slm_lab.agent.net.optim_step import _direct_groups, optim_step
 
 
 @pytest.mark.parametrize("name, kwargs", [("Adam", {}), ("Adam", {"weight_decay": 0.1}),
-                                          ("AdamW", {"weight_decay": 0.1})])
-def test_optim_step_is_torchs_fused_step_bit_for_bit(name, kwargs):
+                                          ("AdamW", {"weight_decay": 0.1}),
+                                          ("RMSprop", {"alpha": 0.99, "eps": 1e-5})])
+def test_optim_step_is_torchs_step_bit_for_bit(name, kwargs):
     def trained(step_fn):
         torch.manual_seed(0)
         net = nn.Sequential(nn.Linear(3, 8), nn.ReLU(), nn.Linear(8, 2))
@@ -25,22 +26,24 @@ def test_optim_step_is_torchs_fused_step_bit_for_bit(name, kwargs):
 
     ours, optim = trained(optim_step)
     theirs, _ = trained(lambda o: o.step())
-    assert _fused_adam_groups(optim) is not None  # the direct path ran
+    assert _direct_groups(optim) is not None  # the direct path ran
     assert all(torch.equal(a, b) for a, b in zip(ours, theirs))
 
 
 def test_optim_step_leaves_other_cases_to_torch():
     net = nn.Linear(3, 2)
     adam = net_util.get_optim(net, {"name": "Adam", "lr": 0.01})
-    assert _fused_adam_groups(adam) is None  # no state before torch's first step
+    assert _direct_groups(adam) is None  # no state before torch's first step
     net(torch.randn(4, 3)).sum().backward()
     optim_step(adam)
-    assert _fused_adam_groups(adam) is not None
+    assert _direct_groups(adam) is not None
     net.bias.grad = None  # a parameter without a gradient sits the step out in torch's step
-    assert _fused_adam_groups(adam) is None
+    assert _direct_groups(adam) is None
     for spec in ({"name": "Adam", "lr": 0.01, "amsgrad": True}, {"name": "Adam", "lr": 0.01, "fused": False},
-                 {"name": "RMSprop", "lr": 0.01}):
+                 {"name": "RMSprop", "lr": 0.01, "momentum": 0.9}, {"name": "RMSprop", "lr": 0.01, "centered": True},
+                 {"name": "RMSprop", "lr": 0.01, "weight_decay": 0.1}, {"name": "RMSprop", "lr": 0.01, "foreach": False},
+                 {"name": "SGD", "lr": 0.01}):
         optim = net_util.get_optim(net, spec)
         net(torch.randn(4, 3)).sum().backward()
         optim.step()
-        assert _fused_adam_groups(optim) is None
+        assert _direct_groups(optim) is None
