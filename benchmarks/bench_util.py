@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 
@@ -31,3 +33,14 @@ def add_flush_denormal_flag(parser: argparse.ArgumentParser) -> None:
 def before_sb3(flush_denormal: bool) -> None:
     """The lab's Session sets torch.set_flush_denormal(True) for its thread; SB3 does not."""
     torch.set_flush_denormal(flush_denormal)
+
+
+def wall_ratio_line(label: str, lab_walls: Sequence[float], sb3_walls: Sequence[float]) -> str:
+    """The ratio of mean walls, and each seed's own ratio with their median.
+
+    Each seed's two runs are next to each other in time, so on a machine whose speed drifts
+    (a shared VM) the per-seed ratios and their median are the steadier reading.
+    """
+    per_seed = np.asarray(sb3_walls) / np.asarray(lab_walls)
+    return (f"{label} wall-time ratio sb3 / slm_lab: {np.mean(sb3_walls) / np.mean(lab_walls):.2f}x "
+            f"(per seed {', '.join(f'{r:.2f}' for r in per_seed)}; median {np.median(per_seed):.2f}x)")

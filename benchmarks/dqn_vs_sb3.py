@@ -17,7 +17,8 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range
+from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
+                        wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
@@ -97,8 +98,7 @@ def main() -> None:
         walls, rets = np.array(rows).T
         print(f"{name:8s} {walls.mean():8.1f} {args.steps / walls.mean():8.0f} "
               f"{rets.mean():17.1f} ± {rets.std():5.1f}")
-    ratio = np.mean([w for w, _ in results["sb3"]]) / np.mean([w for w, _ in results["slm_lab"]])
-    print(f"wall-time ratio sb3 / slm_lab: {ratio:.2f}x")
+    print(wall_ratio_line("dqn", [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]))
 
 
 if __name__ == "__main__":

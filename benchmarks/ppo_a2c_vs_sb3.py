@@ -24,7 +24,8 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range
+from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
+                        wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
 
 ENV = "CartPole-v1"
@@ -111,8 +112,8 @@ def main() -> None:
             walls, rets = np.array(results[(algo, name)]).T
             print(f"{algo:4s} {name:8s} {steps:7d} {walls.mean():8.1f} {steps / walls.mean():8.0f} "
                   f"{rets.mean():17.1f} ± {rets.std():5.1f}")
-        ratio = np.mean([w for w, _ in results[(algo, "sb3")]]) / np.mean([w for w, _ in results[(algo, "slm_lab")]])
-        print(f"{algo} wall-time ratio sb3 / slm_lab: {ratio:.2f}x")
+        print(wall_ratio_line(algo, [w for w, _ in results[(algo, "slm_lab")]],
+                              [w for w, _ in results[(algo, "sb3")]]))
 
 
 if __name__ == "__main__":
