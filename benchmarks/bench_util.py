@@ -35,12 +35,12 @@ def before_sb3(flush_denormal: bool) -> None:
     torch.set_flush_denormal(flush_denormal)
 
 
-def wall_ratio_line(label: str, lab_walls: Sequence[float], sb3_walls: Sequence[float]) -> str:
+def wall_ratio_line(label: str, lab_walls: Sequence[float], peer_walls: Sequence[float], peer: str = "sb3") -> str:
     """The ratio of mean walls, and each seed's own ratio with their median.
 
-    Each seed's two runs are next to each other in time, so on a machine whose speed drifts
+    Each seed's runs are next to each other in time, so on a machine whose speed drifts
     (a shared VM) the per-seed ratios and their median are the steadier reading.
     """
-    per_seed = np.asarray(sb3_walls) / np.asarray(lab_walls)
-    return (f"{label} wall-time ratio sb3 / slm_lab: {np.mean(sb3_walls) / np.mean(lab_walls):.2f}x "
+    per_seed = np.asarray(peer_walls) / np.asarray(lab_walls)
+    return (f"{label} wall-time ratio {peer} / slm_lab: {np.mean(peer_walls) / np.mean(lab_walls):.2f}x "
             f"(per seed {', '.join(f'{r:.2f}' for r in per_seed)}; median {np.median(per_seed):.2f}x)")

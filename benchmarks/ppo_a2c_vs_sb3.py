@@ -9,10 +9,12 @@ lab's side is the library's own specs, which hold those sets:
   max_grad_norm 0.5, no advantage normalisation, 5e5 steps.
 Both run on one CPU thread, seeds interleaved so that a busy machine slows both alike. Each trained
 agent is then evaluated DETERMINISTICALLY (argmax action) for 10 episodes on fresh, seeded envs.
+`--plain` adds a third side, the same algorithms as a plain CleanRL-style PyTorch loop
+(benchmarks/plain_torch.py): the speed this machine gives a hand-written loop over the same env.
 Stable-Baselines3 is an optional extra:
 
     pip install -e '.[benchmark]'
-    python benchmarks/ppo_a2c_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps N] [--algos ppo a2c]
+    python benchmarks/ppo_a2c_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps N] [--algos ppo a2c] [--plain]
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import torch
 from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
                         wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
+from plain_torch import run_plain
 
 ENV = "CartPole-v1"
 # (spec file, spec name, rl-zoo3's n_timesteps)
@@ -90,10 +93,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=None,
                         help="env steps for every algo (default: rl-zoo3's, PPO 1e5, A2C 5e5)")
     parser.add_argument("--algos", nargs="+", choices=list(LAB_SPECS), default=list(LAB_SPECS))
+    parser.add_argument("--plain", action="store_true", help="also run the plain PyTorch loops (plain_torch.py)")
     add_flush_denormal_flag(parser)
     args = parser.parse_args()
     pin_one_thread()
-    impls = (("slm_lab", run_lab), ("sb3", run_sb3))
+    impls = (("slm_lab", run_lab), ("sb3", run_sb3), *((("plain", run_plain),) if args.plain else ()))
     results: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for seed in seed_range(args):
         for algo in args.algos:
@@ -112,8 +116,9 @@ def main() -> None:
             walls, rets = np.array(results[(algo, name)]).T
             print(f"{algo:4s} {name:8s} {steps:7d} {walls.mean():8.1f} {steps / walls.mean():8.0f} "
                   f"{rets.mean():17.1f} ± {rets.std():5.1f}")
-        print(wall_ratio_line(algo, [w for w, _ in results[(algo, "slm_lab")]],
-                              [w for w, _ in results[(algo, "sb3")]]))
+        lab_walls = [w for w, _ in results[(algo, "slm_lab")]]
+        for name, _ in impls[1:]:
+            print(wall_ratio_line(algo, lab_walls, [w for w, _ in results[(algo, name)]], name))
 
 
 if __name__ == "__main__":

@@ -81,4 +81,9 @@ def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, ren
 def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
     import imageio.v2 as imageio
 
+    # libx264 encodes only even sizes (with an odd one it writes an empty file and no error)
+    h, w = frames[0].shape[:2]
+    if h % 2 or w % 2:
+        pad = [(0, h % 2), (0, w % 2)] + [(0, 0)] * (frames[0].ndim - 2)
+        frames = [np.pad(f, pad, mode="edge") for f in frames]
     imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)

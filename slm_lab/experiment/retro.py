@@ -32,8 +32,7 @@ EXPERIMENT_METRICS = ["strength", "max_strength", "final_return", "total_reward_
 def find_spec_name(run_dir: RunDir) -> str:
     """The spec name of a run folder, from its top-level `{spec_name}_spec.json`."""
     for path in sorted(run_dir.root.glob("*_spec.json")):
-        if re.search(r"_t\d+(_s\d+)?_spec\.json$", path.name):
-            continue
+        # trial and session spec files hold the same spec name, so they fail the filename check
         names = [k for k in util.read_json(path) if not k.startswith("_")]
         if len(names) == 1 and path.name == f"{names[0]}_spec.json":
             return names[0]

@@ -156,9 +156,9 @@ class Net(nn.Module):
         global_net = self.global_net
         grad_norm = net_util.clip_grad_norm(self.param_list, self.clip_grad_val)
         if not math.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
-            raise NonFiniteError(f"{'loss' if not torch.isfinite(loss) else 'gradient norm'} is "
-                                 f"{float(loss) if not torch.isfinite(loss) else grad_norm} "
-                                 f"at optimiser step {clock.opt_step}")
+            loss_val = float(loss.detach())
+            what, val = ("loss", loss_val) if not math.isfinite(loss_val) else ("gradient norm", grad_norm)
+            raise NonFiniteError(f"{what} is {val} at optimiser step {clock.opt_step}")
         if global_net is not None:
             net_util.push_grads(self, global_net)
         optim_step(optim)

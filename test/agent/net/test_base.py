@@ -1,0 +1,164 @@
+"""Net base: train_step's one gradient step by hand, clipping, non-finite losses, param_list, heads, NetSpec keys."""
+
+import pytest
+import torch
+from pydantic import ValidationError
+from torch import nn
+
+from slm_lab.agent.net import net_util
+from slm_lab.agent.net.base import LayersSpec, Net, NetSpec, NonFiniteError
+from slm_lab.lib.error import LabError
+
+W = [1.0, 2.0, 3.0]
+X = [3.0, 4.0, 0.0]  # loss = w·x: the gradient is x, of norm 5
+
+
+class LinearNet(Net):
+    """y = w·x, no bias: the gradient of y.sum() with respect to w is x."""
+
+    def __init__(self, net_spec: NetSpec, w: list[float] = W):
+        super().__init__(net_spec, len(w), 1)
+        self.layer = nn.Linear(len(w), 1, bias=False)
+        with torch.no_grad():
+            self.layer.weight.copy_(torch.tensor([w]))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.layer(x)
+
+
+def make_net(w: list[float] = W, **spec) -> LinearNet:
+    return LinearNet(NetSpec.model_validate({"type": "LinearNet", **spec}), w)
+
+
+def sgd(net: Net, lr: float = 0.1) -> torch.optim.Optimizer:
+    return torch.optim.SGD(net.parameters(), lr=lr)
+
+
+def loss_of(net: Net) -> torch.Tensor:
+    return net(torch.tensor([X])).sum()
+
+
+def test_train_step_takes_one_sgd_step_and_returns_the_grad_norm(clock):
+    net = make_net()
+    optim = sgd(net)
+    grad_norm = net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
+    assert isinstance(grad_norm, float) and grad_norm == pytest.approx(5.0)
+    # w - lr * x = [1, 2, 3] - 0.1 * [3, 4, 0]
+    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.7, 1.6, 3.0])
+    assert clock.opt_step == 1
+
+
+def test_train_step_clears_the_previous_gradients(clock):
+    net = make_net()
+    optim = sgd(net, lr=0.0)
+    sched = net_util.NoOpLRScheduler(optim)
+    norms = [net.train_step(loss_of(net), optim, sched, clock) for _ in range(2)]
+    assert norms == pytest.approx([5.0, 5.0])  # accumulated gradients would give 10 the second time
+
+
+def test_clip_grad_val_steps_with_the_clipped_gradient_and_reports_the_unclipped_norm(clock):
+    net = make_net(clip_grad_val=1.0)
+    optim = sgd(net)
+    grad_norm = net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
+    assert grad_norm == pytest.approx(5.0)
+    # the gradient x scaled to norm 1 is x / 5 = [0.6, 0.8, 0]: w - 0.1 * [0.6, 0.8, 0]
+    assert net.layer.weight.grad[0].tolist() == pytest.approx([0.6, 0.8, 0.0], rel=1e-5)
+    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.94, 1.92, 3.0], rel=1e-5)
+
+
+def test_gradient_under_clip_grad_val_is_not_scaled(clock):
+    net = make_net(clip_grad_val=10.0)
+    optim = sgd(net)
+    net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
+    assert net.layer.weight.grad[0].tolist() == [3.0, 4.0, 0.0]
+
+
+def test_lr_scheduler_steps_once_per_train_step(clock):
+    net = make_net()
+    optim = sgd(net, lr=0.1)
+    sched = torch.optim.lr_scheduler.StepLR(optim, step_size=1, gamma=0.5)
+    net.train_step(loss_of(net), optim, sched, clock)
+    assert optim.param_groups[0]["lr"] == pytest.approx(0.05)
+    net.train_step(loss_of(net), optim, sched, clock)
+    assert optim.param_groups[0]["lr"] == pytest.approx(0.025)
+    # steps of lr 0.1 then 0.05 on gradient x: w - 0.15 x
+    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.55, 1.4, 3.0])
+    assert clock.opt_step == 2
+
+
+def test_nan_loss_raises_and_leaves_weights_clock_and_lr(clock):
+    net = make_net()
+    optim = sgd(net)
+    sched = torch.optim.lr_scheduler.StepLR(optim, step_size=1, gamma=0.5)
+    loss = net(torch.tensor([[float("nan"), 1.0, 1.0]])).sum()
+    with pytest.raises(NonFiniteError, match="loss is nan at optimiser step 0"):
+        net.train_step(loss, optim, sched, clock)
+    assert net.layer.weight.detach()[0].tolist() == W
+    assert clock.opt_step == 0 and optim.param_groups[0]["lr"] == 0.1
+
+
+def test_infinite_gradient_of_a_finite_loss_raises_naming_the_gradient(clock):
+    net = make_net(w=[1.0])
+    optim = sgd(net)
+    loss = torch.sqrt(net.layer.weight.sum() - 1.0)  # sqrt(0) = 0, its derivative 1 / (2 sqrt(0)) = inf
+    with pytest.raises(NonFiniteError, match="gradient norm is inf"):
+        net.train_step(loss, optim, net_util.NoOpLRScheduler(optim), clock)
+    assert net.layer.weight.item() == 1.0
+
+
+def test_non_finite_error_is_a_lab_error():
+    assert issubclass(NonFiniteError, LabError)
+
+
+def test_param_list_lists_every_parameter_once_and_keeps_them_across_to_and_load():
+    class Tied(Net):
+        def __init__(self):
+            super().__init__(NetSpec(type="Tied"), 2, 2)
+            self.a = nn.Linear(2, 2)
+            self.b = self.a  # one module registered twice
+            self.c = nn.Linear(2, 1)
+
+    net = Tied()
+    params = net.param_list
+    assert len(params) == 4 and len({id(p) for p in params}) == 4
+    assert [id(p) for p in params] == [id(p) for p in net.parameters()]
+    net.to("cpu")
+    net.load_state_dict(Tied().state_dict())
+    assert net.param_list is params and [id(p) for p in net.parameters()] == [id(p) for p in params]
+
+
+def test_build_heads_and_head_outputs_with_lead_dims():
+    net = Net(LayersSpec(type="X", out_layer_activation=["tanh", None]), 4, [3, 1])
+    net.heads = net.build_heads(4)
+    assert net.multi_head and [type(h) for h in net.heads] == [nn.Sequential, nn.Linear]
+    a, v = net.head_outputs(torch.zeros(6, 4), lead=(2, 3))
+    assert a.shape == (2, 3, 3) and v.shape == (2, 3, 1)
+    assert (a.abs() < 1).all()  # through tanh
+    single = Net(LayersSpec(type="X"), 4, 2)
+    single.heads = single.build_heads(4)
+    out = single.head_outputs(torch.zeros(5, 4))
+    assert not single.multi_head and isinstance(out, torch.Tensor) and out.shape == (5, 2)
+
+
+def test_net_spec_defaults():
+    spec = NetSpec(type="MLPNet")
+    assert spec.loss_spec == {"name": "MSELoss"} and spec.optim_spec is None and spec.lr_scheduler_spec is None
+    assert (spec.update_type, spec.update_frequency, spec.polyak_coef) == ("replace", 1, 0.0)
+    assert spec.clip_grad_val is None and spec.gpu is False and not spec.shared
+    assert make_net().device == torch.device("cpu")
+
+
+@pytest.mark.parametrize("key, value", [
+    ("clip_grad_val", 0.0), ("update_frequency", 0), ("polyak_coef", 1.5), ("polyak_coef", -0.1),
+    ("gpu", "cuda"), ("update_type", "soft"),
+])
+def test_net_spec_bounds_name_the_key(key, value):
+    with pytest.raises(ValidationError) as info:
+        NetSpec.model_validate({"type": "MLPNet", key: value})
+    assert {e["loc"][0] for e in info.value.errors()} == {key}
+
+
+def test_out_layer_activation_list_entries_are_checked():
+    assert LayersSpec(type="X", out_layer_activation=["tanh", None]).out_layer_activation == ["tanh", None]
+    with pytest.raises(ValidationError, match=r"out_layer_activation[\s\S]*did you mean 'relu'"):
+        LayersSpec(type="X", out_layer_activation=["tanh", "rleu"])
