@@ -68,7 +68,7 @@ class ActorCritic(Reinforce):
         self._build_nets(spec.agent.net, env)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.entropy = NAN
+        self.train_pd = None
         self.v_norm = RunningStd() if a.normalize_v_targets else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
         self._set_rollout(a.num_step_returns or a.training_frequency)
@@ -150,7 +150,8 @@ class ActorCritic(Reinforce):
         a = self.algorithm_spec
         if a.normalize_advantages:
             advs = math_util.standardize(advs)
-        bonus, self.entropy = policy_util.entropy_bonus(pd, self.entropy_coef.val)
+        self.train_pd = pd
+        bonus = policy_util.entropy_bonus(pd, self.entropy_coef.val)
         return -a.policy_loss_coef * (pd.log_prob(actions) * advs).mean() - bonus
 
     def calc_val_loss(self, raw_v: torch.Tensor, v_targets: torch.Tensor) -> torch.Tensor:

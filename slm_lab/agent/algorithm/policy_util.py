@@ -152,16 +152,9 @@ def init_action_pd(action_pdtype: str, action_space: spaces.Space,
     return D.Independent(CONTINUOUS_PDS[name](a, scale, **NO_CHECKS), 1, **NO_CHECKS)
 
 
-def entropy_bonus(pd: D.Distribution, coef: float) -> tuple[torch.Tensor | float, torch.Tensor]:
-    """(β · mean H[π], the bonus a policy loss subtracts; mean H[π], detached, for the logs).
-
-    With β = 0 the entropy is only logged: computed without gradient, it adds no backward work.
-    """
-    if coef == 0:
-        with torch.no_grad():
-            return 0.0, pd.entropy().mean()
-    entropy = pd.entropy().mean()
-    return coef * entropy, entropy.detach()
+def entropy_bonus(pd: D.Distribution, coef: float) -> torch.Tensor | float:
+    """β · mean H[π], the bonus a policy loss subtracts; 0 when β = 0, with no entropy in the graph."""
+    return coef * pd.entropy().mean() if coef != 0 else 0.0
 
 
 def _first(pdparam: torch.Tensor | list[torch.Tensor]) -> torch.Tensor:

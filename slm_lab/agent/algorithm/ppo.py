@@ -67,15 +67,18 @@ class PPO(ActorCritic):
         n = advs.numel()
         return {k: v.reshape(n, *v.shape[advs.dim():]) for k, v in data.items()}
 
-    def calc_minibatch_loss(self, mb: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy loss L^CLIP − β H, value loss) of one minibatch."""
+    def calc_minibatch_loss(self, mb: dict[str, torch.Tensor],
+                            standardize: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy loss L^CLIP − β H, value loss) of one minibatch; `standardize` False: its
+        advantages are standardised already."""
         a, eps = self.algorithm_spec, self.clip_eps.val
         pdparam, raw_v = self.forward(mb["states"])
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
         # standardised per minibatch, as baselines and SB3 do
-        advs = math_util.standardize(mb["advs"]) if a.normalize_advantages else mb["advs"]
-        bonus, self.entropy = policy_util.entropy_bonus(pd, self.entropy_coef.val)
-        policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) - bonus
+        advs = math_util.standardize(mb["advs"]) if a.normalize_advantages and standardize else mb["advs"]
+        self.train_pd = pd
+        policy_loss = (clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps)
+                       - policy_util.entropy_bonus(pd, self.entropy_coef.val))
         if a.clip_vloss or a.clip_val_loss:
             v_targets = math_util.symlog(mb["v_targets"]) if a.symlog else mb["v_targets"]
             val_loss = a.val_loss_coef * clipped_val_loss(raw_v, mb["old_raw_v"], v_targets, eps)
@@ -89,12 +92,16 @@ class PPO(ActorCritic):
         a, data = self.algorithm_spec, self.rollout_batch()
         n = data["advs"].shape[0]
         total, count = torch.zeros(()), 0
+        # one minibatch of the whole rollout needs no shuffle (its losses are means), and its
+        # advantages, the same every epoch, are standardised once
+        whole = a.minibatch_size >= n
+        if whole and a.normalize_advantages:
+            data["advs"] = math_util.standardize(data["advs"])
         for _ in range(a.training_epoch):
-            # one minibatch of the whole rollout needs no shuffle: its losses are means
-            parts = torch.randperm(n).split(a.minibatch_size) if a.minibatch_size < n else [slice(None)]
-            for idx in parts:
-                policy_loss, val_loss = self.calc_minibatch_loss({k: v[idx] for k, v in data.items()})
-                total += self.step_nets(policy_loss, val_loss)
+            parts = [data] if whole else ({k: v[idx] for k, v in data.items()}
+                                          for idx in torch.randperm(n).split(a.minibatch_size))
+            for mb in parts:
+                total += self.step_nets(*self.calc_minibatch_loss(mb, standardize=not whole))
                 count += 1
         self.loss = total / count
         return self.loss

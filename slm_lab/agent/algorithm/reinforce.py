@@ -29,7 +29,7 @@ class Reinforce(Algorithm):
         self.net = self.add_net("net", spec.agent.net, env.state_dim, out_dim)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.entropy = NAN
+        self.train_pd = None
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -49,8 +49,8 @@ class Reinforce(Algorithm):
             rets = math_util.center(rets)
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         policy_loss = -(pd.log_prob(batch["actions"][valid]) * rets).mean()
-        bonus, self.entropy = policy_util.entropy_bonus(pd, self.entropy_coef.val)
-        loss = policy_loss - bonus
+        self.train_pd = pd
+        loss = policy_loss - policy_util.entropy_bonus(pd, self.entropy_coef.val)
         self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
         self.loss = loss.detach()
         return self.loss
@@ -58,6 +58,17 @@ class Reinforce(Algorithm):
     def update(self) -> None:
         self.entropy_coef.update(self.clock.frame)
         self.explore_var.update(self.clock.frame)
+
+    @property
+    def entropy(self) -> torch.Tensor:
+        """Mean entropy of the policy on the last training (mini)batch, computed when logged.
+
+        Only the last batch's is ever logged, so PPO's epochs do not each compute one.
+        """
+        if self.train_pd is None:
+            return NAN
+        with torch.no_grad():
+            return self.train_pd.entropy().mean()
 
     def metrics(self) -> dict[str, float]:
         return {**super().metrics(), "entropy": float(self.entropy),

@@ -77,12 +77,9 @@ def test_entropy_bonus_by_hand():
     pd = policy_util.init_action_pd("Categorical", spaces.Discrete(2), logits)
     # H(1/2, 1/2) = log 2 = 0.693147; H(1/4, 3/4) = -(0.25 log 0.25 + 0.75 log 0.75) = 0.562335
     mean_h = (0.693147 + 0.562335) / 2
-    bonus, entropy = policy_util.entropy_bonus(pd, 0.1)
+    bonus = policy_util.entropy_bonus(pd, 0.1)
     assert bonus.item() == pytest.approx(0.1 * mean_h, abs=1e-6) and bonus.requires_grad
-    assert entropy.item() == pytest.approx(mean_h, abs=1e-6) and not entropy.requires_grad
-    # with no bonus the entropy is only logged: nothing for the backward pass
-    bonus, entropy = policy_util.entropy_bonus(pd, 0.0)
-    assert bonus == 0.0 and entropy.item() == pytest.approx(mean_h, abs=1e-6) and not entropy.requires_grad
+    assert policy_util.entropy_bonus(pd, 0.0) == 0.0  # no bonus: nothing for the backward pass
 
 
 def test_init_action_pd_normal_sums_log_prob_over_action_dims():

@@ -62,3 +62,29 @@ def test_ppo_needs_batch_memory():
     algorithm = {"name": "PPO", "clip_eps_spec": {"name": "no_decay", "start_val": 0.2}}
     with pytest.raises(LabError, match="OnPolicyBatchReplay"):
         learn(cartpole_spec(algorithm, PPO_NET, memory={"name": "OnPolicyReplay"}, max_frame=100))
+
+
+def test_ppo_logs_the_entropy_of_its_last_minibatch_at_zero_coefficient():
+    """β = 0 keeps the entropy out of the loss, but the logs still get it (of the last minibatch)."""
+    from test.agent.algorithm.learning import make_agent
+
+    algorithm = {"name": "PPO", "time_horizon": 4, "minibatch_size": 8, "training_epoch": 2,
+                 "clip_eps_spec": {"name": "no_decay", "start_val": 0.2},
+                 "entropy_coef_spec": {"name": "no_decay", "start_val": 0.0}}
+    agent = make_agent(cartpole_spec(algorithm, PPO_NET, max_frame=1000))
+    assert math.isnan(agent.algorithm.metrics()["entropy"])  # nothing trained yet
+    for p in agent.algorithm.net.parameters():
+        torch.nn.init.zeros_(p)  # logits 0 before training: H = log 2
+    env = agent.algorithm.env
+    state = env.reset()
+    while not agent.memory.ready:  # one rollout: 4 steps of 4 envs, two minibatches of 8 per epoch
+        action = agent.act(state)
+        next_state, reward, term, trunc, info = env.step(action)
+        agent.memory.update(state, action, reward, info["final_obs"], term, trunc)
+        state = next_state
+    agent.algorithm.train()
+    pd = agent.algorithm.train_pd
+    assert pd.logits.shape[0] == 8  # the last minibatch's policy, before its optimiser step
+    # three Adam steps moved the zero net away from uniform, so H < log 2, but barely
+    entropy = agent.algorithm.metrics()["entropy"]
+    assert entropy == pytest.approx(float(pd.entropy().mean().detach())) and 0.68 < entropy < math.log(2)
