@@ -10,12 +10,12 @@ from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
 
 log = logger.get_logger(__name__)
-DEMO = ("demo.json", "reinforce_cartpole", "train")
+DEMO = ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", "train")  # ../shared/DESIGN.md: PPO on CartPole
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "SLM Lab: modular deep reinforcement learning (Foundations of Deep Reinforcement Learning).\n\n"
     "Examples:\n\n"
-    "  slm-lab run                      # the demo: REINFORCE learns CartPole in minutes\n\n"
+    "  slm-lab run                      # the demo: PPO learns CartPole in about a minute\n\n"
     "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
     "  slm-lab run benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
     "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000\n\n"
@@ -59,7 +59,7 @@ def run(
 ) -> None:
     if spec_file is None:
         spec_file, spec_name, mode = DEMO
-        log.info("no spec given: running the demo (REINFORCE on CartPole); see `slm-lab run --help`")
+        log.info("no spec given: running the demo (PPO on CartPole); see `slm-lab run --help`")
     elif spec_name is None:
         raise LabError("give SPEC_NAME after SPEC_FILE (or no arguments for the demo)")
     from slm_lab.experiment.lab import run_lab
