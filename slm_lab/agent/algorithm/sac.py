@@ -217,8 +217,10 @@ class SoftActorCritic(Algorithm):
         return loss
 
     def step(self, name: str, loss: torch.Tensor) -> float:
-        # the actor's loss reaches the critics' grads too; each net clears its own before stepping
-        return self.nets[name].train_step(loss, self.optims[name], self.lr_schedulers[name], self.clock)
+        # the actor's loss runs through both critics: computing their weight gradients too would
+        # cost a fifth of the actor's step (256-wide nets), so each net backpropagates into its own
+        return self.nets[name].train_step(loss, self.optims[name], self.lr_schedulers[name], self.clock,
+                                          own_grads_only=True)
 
     def step_alpha(self, alpha_loss: torch.Tensor) -> None:
         self.alpha_optim.zero_grad(set_to_none=True)

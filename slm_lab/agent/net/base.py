@@ -119,10 +119,14 @@ class Net(nn.Module):
         return outs if self.multi_head else outs[0]
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any) -> float:
-        """One gradient step on `loss`; returns the total grad norm before clipping."""
+                   clock: Any, own_grads_only: bool = False) -> float:
+        """One gradient step on `loss`; returns the total grad norm before clipping.
+
+        own_grads_only: backpropagate only into this net's parameters, for a loss that runs
+        through other nets it does not train (SAC's actor loss through the critics).
+        """
         self.zero_grads(optim)
-        loss.backward()
+        loss.backward(inputs=self.param_list if own_grads_only else None)
         return self.step_grads(loss, optim, lr_scheduler, clock)
 
     @property

@@ -48,6 +48,21 @@ def test_train_step_takes_one_sgd_step_and_returns_the_grad_norm(clock):
     assert clock.opt_step == 1
 
 
+def test_own_grads_only_leaves_the_other_nets_of_the_loss_alone(clock):
+    """A loss through a second net (SAC's actor loss through a critic): with own_grads_only the
+    second net gets no gradient; the stepped net's is the same either way."""
+    for own in (True, False):
+        actor, critic = make_net(), make_net([2.0])  # loss = 2 · (w·x): d/dw = 2x, norm 10
+        optim = sgd(actor)
+        grad_norm = actor.train_step(critic(actor(torch.tensor([X]))).sum(), optim,
+                                     net_util.NoOpLRScheduler(optim), clock, own_grads_only=own)
+        assert grad_norm == pytest.approx(10.0)
+        if own:
+            assert critic.layer.weight.grad is None
+        else:  # d/dc of c · (w·x) = w·x = 11
+            assert critic.layer.weight.grad.item() == pytest.approx(11.0)
+
+
 def test_train_step_clears_the_previous_gradients(clock):
     net = make_net()
     optim = sgd(net, lr=0.0)
