@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import shutil
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -304,7 +303,7 @@ def _row_line(row: BenchmarkRow, graph_name: str, graph_dir: Path, out: Path, wr
     link = "–"
     if row.graph is not None:
         target = graph_dir / graph_name
-        shutil.copyfile(row.graph, target)
+        util.atomic_copy(row.graph, target)
         written.add(target.name)
         link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
     algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"

@@ -6,7 +6,6 @@ import functools
 import logging
 import multiprocessing as mp
 import os
-import shutil
 import threading
 import traceback
 from collections.abc import Callable
@@ -164,7 +163,7 @@ class Session:
                 plot.plot_session(self.agent.metrics.df(kind), path, f"{self.prename} ({kind})")
         else:  # the eval rows are the train rows: one graph, drawn once
             plot.plot_session(self.agent.metrics.df("train"), graph["train"], self.prename)
-            shutil.copyfile(graph["train"], graph["eval"])
+            util.atomic_copy(graph["train"], graph["eval"])
         self._close()
         return metrics
 
@@ -338,7 +337,7 @@ class Trial:
         util.atomic_write_json(self.run_dir.path("", name), metrics)
         graph = f"{self.prename}_trial_graph_mean_returns.png"
         plot.plot_trial(dfs, self.run_dir.path("graph", graph), title)
-        shutil.copyfile(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
+        util.atomic_copy(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
         return metrics
 
 

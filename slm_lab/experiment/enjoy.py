@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,8 @@ def evaluate(spec: Spec, spec_path: Path, episodes: int) -> dict:
 
 
 def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, render: bool) -> tuple[Agent, Env]:
+    """The best checkpoint's agent on a fresh env, set to act as its training left it."""
+    trained_num_envs = spec.env.num_envs
     spec = spec.model_copy(deep=True)
     spec.env.num_envs = num_envs
     env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None,
@@ -72,9 +75,15 @@ def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, ren
     except Exception as err:  # noqa: BLE001 - any unreadable checkpoint means the same to the user
         raise LabError(f"checkpoint {prepath}_*.pt is corrupt or does not fit the spec ({err})") from err
     resume_path = run_dir.path("model", f"{prename}_resume.pt")
-    if env.obs_norm is not None and resume_path.exists():  # the statistics the policy was trained on
-        env.obs_norm.load_state_dict(checkpoint.load(resume_path)["env"]["obs_norm"])
+    resume = checkpoint.load(resume_path) if resume_path.exists() else None
+    if env.obs_norm is not None and resume is not None:  # the statistics the policy was trained on
+        env.obs_norm.load_state_dict(resume["env"]["obs_norm"])
         env.obs_norm.frozen = True
+    # the clock at the frame training reached (max_frame without a resume checkpoint), so that
+    # decay schedules (ε, τ) hold their last values and SAC's random warm-up is over, as in training
+    frame = resume["env"]["clock"]["t"] * trained_num_envs if resume is not None else spec.env.max_frame
+    env.clock.t = -(-frame // num_envs)
+    agent.algorithm.update()
     return agent, env
 
 
@@ -86,4 +95,7 @@ def _write_video(frames: list[np.ndarray], path: Path, fps: int) -> None:
     if h % 2 or w % 2:
         pad = [(0, h % 2), (0, w % 2)] + [(0, 0)] * (frames[0].ndim - 2)
         frames = [np.pad(f, pad, mode="edge") for f in frames]
-    imageio.mimwrite(path, frames, fps=fps, macro_block_size=1)
+    # the encoder writes as it goes: into a temp file, renamed when whole
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    imageio.mimwrite(tmp, frames, fps=fps, macro_block_size=1)
+    os.replace(tmp, path)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -122,7 +121,7 @@ def analyse_experiment(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     graph = f"{spec_name}_experiment_graph.png"
     plot.plot_experiment(measured, variables, EXPERIMENT_METRICS, run_dir.path("graph", graph),
                          f"{spec_name}: {len(measured)} of {len(df)} trials with results")
-    shutil.copyfile(run_dir.path("graph", graph), run_dir.path("", graph))
+    util.atomic_copy(run_dir.path("graph", graph), run_dir.path("", graph))
     curves = {f"t{t}": c for t in df["trial"]
               if (c := trial_mean_curve(run_dir, RunDir.prename(spec_name, t))) is not None}
     plot.plot_multi_trial(curves, run_dir.path("graph", f"{spec_name}_multi_trial_graph_mean_returns_ma.png"),

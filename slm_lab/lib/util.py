@@ -15,6 +15,7 @@ import os
 import platform
 import random
 import subprocess
+import shutil
 import tempfile
 from collections.abc import Iterator, Mapping
 from datetime import datetime
@@ -103,6 +104,12 @@ def atomic_write_csv(df: pd.DataFrame, path: str | os.PathLike) -> None:
     """Write `df` without its index: the lab's dataframes carry their keys as columns."""
     with atomic_open(path, "w") as f:
         df.to_csv(f, index=False)
+
+
+def atomic_copy(src: str | os.PathLike, dst: str | os.PathLike) -> None:
+    """Copy a file so that `dst` is either its old content or the whole copy (graph copies)."""
+    with open(src, "rb") as f_src, atomic_open(dst, "wb") as f_dst:
+        shutil.copyfileobj(f_src, f_dst)
 
 
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:

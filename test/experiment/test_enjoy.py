@@ -117,3 +117,32 @@ def test_write_video_pads_odd_sized_frames_by_one_pixel(tmp_path):
     assert reader.get_data(2).shape == (18, 16, 3)
     assert abs(int(reader.get_data(2)[17, 15, 0]) - 100) <= 3  # the padding repeats the edge pixel
     reader.close()
+
+
+def decaying_dqn_spec(num_envs: int = 1):
+    from test.agent.algorithm.test_dqn import dqn_spec
+
+    return load_spec_dict(dqn_spec(max_frame=1000, num_envs=num_envs, explore_var_spec={
+        "name": "linear_decay", "start_val": 1.0, "end_val": 0.1, "start_step": 0, "end_step": 800}))
+
+
+def test_played_agent_explores_as_at_the_end_of_training(tmp_path):
+    """Without a resume checkpoint the schedules stand at max_frame: ε 0.1, not its start 1.0."""
+    spec = decaying_dqn_spec()
+    run_dir, _, _, _ = saved_session(tmp_path, spec)
+    played, played_env = enjoy._trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
+    assert played_env.clock.frame == 1000
+    assert played.algorithm.explore_var.val == pytest.approx(0.1)
+    played_env.close()
+
+
+def test_played_agent_takes_the_frame_of_its_resume_checkpoint(tmp_path):
+    """Stopped at 400 of 1000 frames (8 envs: t 50), played with 1 env: ε at frame 400 = 0.55."""
+    spec = decaying_dqn_spec(num_envs=8)
+    run_dir, _, agent, env = saved_session(tmp_path, spec)
+    env.clock.t = 50
+    checkpoint.save(run_dir.path("model", "dqn_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
+    played, played_env = enjoy._trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
+    assert played_env.clock.frame == 400
+    assert played.algorithm.explore_var.val == pytest.approx(1.0 - 0.9 * 400 / 800)
+    played_env.close()
