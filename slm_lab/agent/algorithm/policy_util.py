@@ -75,8 +75,25 @@ class GumbelSoftmax(D.RelaxedOneHotCategorical):
         return Categorical(self.logits, **NO_CHECKS).entropy()
 
 
+class BoxBeta(D.TransformedDistribution):
+    """Independent Betas rescaled onto a Box: a = low + (high − low) · x, x ~ Beta(α, β) (Chou
+    et al. 2017), so the samples, and the actions the memory keeps, are the env's own.
+
+    log_prob includes the rescaling's log-Jacobian, and H(a) = H(x) + Σ log(high − low).
+    """
+
+    def __init__(self, concentration1: torch.Tensor, concentration0: torch.Tensor, low: torch.Tensor,
+                 high: torch.Tensor):
+        base = D.Independent(D.Beta(concentration1, concentration0, **NO_CHECKS), 1, **NO_CHECKS)
+        super().__init__(base, [D.AffineTransform(low, high - low, event_dim=1)], **NO_CHECKS)
+        self._log_scale = (high - low).log().sum()
+
+    def entropy(self) -> torch.Tensor:
+        return self.base_dist.entropy() + self._log_scale
+
+
 DISCRETE_PDS = {"Categorical": Categorical, "Argmax": Argmax, "GumbelSoftmax": GumbelSoftmax}
-CONTINUOUS_PDS = {"Normal": D.Normal, "Beta": D.Beta, "MultivariateNormal": D.MultivariateNormal,
+CONTINUOUS_PDS = {"Normal": D.Normal, "Beta": BoxBeta, "MultivariateNormal": D.MultivariateNormal,
                   "Gumbel": D.Gumbel}
 DEFAULT_PDTYPE = {spaces.Discrete: "Categorical", spaces.Box: "Normal"}
 ACTION_POLICIES = ("default", "random", "epsilon_greedy", "boltzmann")
@@ -137,7 +154,7 @@ def init_action_pd(action_pdtype: str, action_space: spaces.Space,
 
     Discrete: pdparam are logits (num_envs, n). Box: pdparam is [loc, raw_scale], each
     (num_envs, dim); Normal/Gumbel/MultivariateNormal scale = exp(clamp(raw, -5, 2)), Beta
-    concentrations = 1 + softplus(raw) (unimodal, samples in [0, 1]: the env rescales them).
+    concentrations = 1 + softplus(raw) (unimodal), its samples rescaled onto the Box (BoxBeta).
     Box distributions are over the whole action vector: log_prob and entropy are (num_envs,).
     """
     name, is_discrete = _resolve_pdtype(action_pdtype, action_space)
@@ -145,7 +162,10 @@ def init_action_pd(action_pdtype: str, action_space: spaces.Space,
         return DISCRETE_PDS[name](logits=pdparam, **NO_CHECKS)
     a, raw = _split_pdparam(pdparam)
     if name == "Beta":
-        return D.Independent(D.Beta(1.0 + F.softplus(a), 1.0 + F.softplus(raw), **NO_CHECKS), 1, **NO_CHECKS)
+        low, high = (torch.as_tensor(b, dtype=a.dtype, device=a.device) for b in (action_space.low, action_space.high))
+        if not (torch.isfinite(low).all() and torch.isfinite(high).all()):
+            raise LabError(f"action_pdtype 'Beta' needs a bounded Box, got {action_space}")
+        return BoxBeta(1.0 + F.softplus(a), 1.0 + F.softplus(raw), low, high)
     scale = raw.clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
     if name == "MultivariateNormal":
         return D.MultivariateNormal(a, scale_tril=torch.diag_embed(scale), **NO_CHECKS)

@@ -19,7 +19,7 @@ BOX = spaces.Box(low=-2.0, high=2.0, shape=(2,), dtype=np.float32)
     ("GumbelSoftmax", DISCRETE, policy_util.GumbelSoftmax),
     ("default", BOX, D.Normal),
     ("Normal", BOX, D.Normal),
-    ("Beta", BOX, D.Beta),
+    ("Beta", BOX, policy_util.BoxBeta),
     ("MultivariateNormal", BOX, D.MultivariateNormal),
 ])
 def test_get_action_pd_cls(pdtype, space, cls):
@@ -105,9 +105,30 @@ def test_init_action_pd_beta_and_mvn():
     raw = torch.zeros(4, 2)
     beta = policy_util.init_action_pd("Beta", BOX, [raw, raw])
     sample = beta.sample()
-    assert sample.shape == (4, 2) and ((sample >= 0) & (sample <= 1)).all()
+    assert sample.shape == (4, 2) and ((sample >= -2) & (sample <= 2)).all()
     mvn = policy_util.init_action_pd("MultivariateNormal", BOX, [raw, raw])
     assert mvn.log_prob(sample).shape == (4,)
+
+
+def test_beta_lives_on_the_box_by_hand():
+    # raw = softplus⁻¹(1): concentrations 1 + 1 = 2 in both dims, x ~ Beta(2, 2), a = −2 + 4x
+    raw = torch.full((1, 2), float(np.log(np.e - 1)))
+    pd = policy_util.init_action_pd("Beta", BOX, [raw, raw])
+    # density of Beta(2, 2) at x = ½ is 6 · ½ · ½ = 1.5; a = 0 ↔ x = ½, Jacobian 4 per dim:
+    # log p(a) = 2 (ln 1.5 − ln 4) = −1.961658
+    assert pd.log_prob(torch.zeros(1, 2)).item() == pytest.approx(2 * (np.log(1.5) - np.log(4)), abs=1e-5)
+    # H(Beta(2, 2)) = ln B(2, 2) − 2ψ(2) + 2ψ(4) = −1.791759 − 0.845569 + 2.512236 = −0.125093;
+    # H(a) = 2 (−0.125093 + ln 4) = 2.522403
+    assert pd.entropy().item() == pytest.approx(2 * (-0.125093 + np.log(4)), abs=1e-5)
+    draws = pd.sample((20000,))
+    assert draws.min() >= -2 and draws.max() <= 2 and abs(draws.mean().item()) < 0.03  # symmetric
+    assert pd.log_prob(draws[:5]).shape == (5, 1)
+
+
+def test_beta_needs_a_bounded_box():
+    unbounded = spaces.Box(low=-np.inf, high=np.inf, shape=(2,), dtype=np.float32)
+    with pytest.raises(LabError, match="Beta' needs a bounded Box"):
+        policy_util.init_action_pd("Beta", unbounded, [torch.zeros(1, 2), torch.zeros(1, 2)])
 
 
 def test_default_policy_shapes():
