@@ -8,7 +8,7 @@ from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
-from slm_lab.spec import Spec, load_spec, spec_to_dict
+from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
@@ -19,8 +19,23 @@ ALL_MODES = "dev, train, search, train@{run_dir|latest}, enjoy@{session_spec_fil
 def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None,
             episodes: int = 5, record: bool = False, ray_address: str | None = None):
     """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns; search:
-    the experiment dataframe). `ray_address`: search on that Ray cluster instead of in-process."""
+    the experiment dataframe). `ray_address`: search on that Ray cluster instead of in-process.
+
+    A book spec with `spec_params` runs once per combination of its lists (one per env of
+    `${env}`), one after another, unless `--set` fills them; then a list of results is returned.
+    """
     _check_mode(mode)
+    if mode in ("dev", "train", "search"):
+        runs = fan_out_sets(spec_file, spec_name, sets)
+        if len(runs) > 1:
+            fans = [{k: v for k, v in r.items() if k not in (sets or {})} for r in runs]
+            log.info(f"{spec_name}: spec_params gives {len(runs)} runs, one after another: {fans}")
+            return [_run_one(spec_file, spec_name, mode, r, episodes, record, ray_address) for r in runs]
+    return _run_one(spec_file, spec_name, mode, sets, episodes, record, ray_address)
+
+
+def _run_one(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None, episodes: int,
+             record: bool, ray_address: str | None):
     spec = load_spec(spec_file, spec_name, sets)
     if mode == "search":
         if not spec.search:  # before the run folder exists: bad input writes nothing

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import itertools
 import re
+from collections.abc import Iterable
 from typing import Any
 
 from slm_lab.lib.error import SpecError
@@ -77,23 +78,18 @@ def fill_templates(raw_spec: dict, sets: dict[str, str] | None = None) -> dict:
     return filled
 
 
-def expand_spec_params(raw_spec: dict) -> list[dict]:
-    """One filled spec per combination of the book's `spec_params` lists (their product);
-    a spec without `spec_params` gives itself. `spec_params` is dropped from each."""
-    spec_params = raw_spec.get("spec_params") or {}
-    body = {k: v for k, v in raw_spec.items() if k != "spec_params"}
+def spec_params_sets(raw_spec: dict, given: Iterable[str] = ()) -> list[dict[str, str]]:
+    """The `--set` fills of each run the book's `spec_params` fans a spec out to: one per
+    combination (their product) of the lists whose variable `given` does not fill already;
+    [{}] when none is left, i.e. a single run."""
+    spec_params = {k: v for k, v in (raw_spec.get("spec_params") or {}).items() if k not in set(given)}
     for var, values in spec_params.items():
-        if not isinstance(values, list) or not values:
-            raise SpecError(f"expected a non-empty list of values, got {values!r}",
+        if not isinstance(values, list) or not values or any(isinstance(v, (list, dict)) for v in values):
+            raise SpecError(f"expected a non-empty list of plain values, got {values!r}",
                             key_path=f"spec_params.{var}")
     names = list(spec_params)
-    specs = []
-    for combo in itertools.product(*(spec_params[n] for n in names)):
-        typed = dict(zip(names, combo))
-        filled = _fill(body, typed, {k: str(v) for k, v in typed.items()})
-        _check_filled(filled, spec_params)
-        specs.append(filled)
-    return specs
+    return [{n: str(v) for n, v in zip(names, combo)}
+            for combo in itertools.product(*(spec_params[n] for n in names))]
 
 
 def split_sets(sets: dict[str, str] | None) -> tuple[dict[str, str], dict[str, str]]:

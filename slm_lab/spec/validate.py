@@ -20,7 +20,7 @@ from slm_lab.spec.env_ids import map_spec_env_ids
 from slm_lab.spec.loader import read_spec_file, resolve_spec_path, select_spec
 from slm_lab.spec.normalize import normalize_spec
 from slm_lab.spec.sections import EnvSpec, MetaSpec
-from slm_lab.spec.template import apply_overrides, fill_templates, split_sets
+from slm_lab.spec.template import apply_overrides, fill_templates, spec_params_sets, split_sets
 
 # kind → (registry module, registry, planned names, the key naming the class)
 _COMPONENTS = {
@@ -308,3 +308,13 @@ def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None
         canonical = map_spec_env_ids(apply_overrides(canonical, overrides))
         canonical["spec_file"] = file
         return load_spec_dict(canonical)
+
+
+def fan_out_sets(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> list[dict[str, str]]:
+    """The `--set` pairs of each run a command makes, in order: `sets` alone, or with the book's
+    `spec_params`, `sets` plus one combination of the lists it leaves open (each env of `${env}`)."""
+    path = resolve_spec_path(spec_file)
+    raw = select_spec(read_spec_file(path), spec_name, str(path))
+    sets = sets or {}
+    with _spec_context(str(path), spec_name):
+        return [{**sets, **fan} for fan in spec_params_sets(raw, split_sets(sets)[0])]

@@ -39,3 +39,21 @@ def test_latest_run_dir_matches_the_spec_name_exactly(tmp_path, monkeypatch):
     assert lab.find_run_dir("a", "latest").root.name == "a_2026_01_01_000000"
     with pytest.raises(LabError, match="no run of 'c'"):
         lab.find_run_dir("c", "latest")
+
+
+def test_spec_params_runs_once_per_env(tmp_path, monkeypatch):
+    """A book spec with spec_params runs each env in turn (its own run folder), unless --set fills it."""
+    monkeypatch.setattr(lab, "DATA_DIR", tmp_path / "data")
+    spec = {"agent": [{"name": "Reinforce", "algorithm": {"name": "Reinforce", "training_frequency": 1},
+                       "memory": {"name": "OnPolicyReplay"}, "net": {"type": "MLPNet", "hid_layers": [4]}}],
+            "env": [{"name": "${env}", "max_frame": 300}], "body": {"product": "outer", "num": 1},
+            "meta": {"eval_frequency": 100, "max_session": 1, "max_trial": 1},
+            "spec_params": {"env": ["CartPole-v1", "Acrobot-v1"]}}
+    (tmp_path / "s.json").write_text(json.dumps({"s": spec}))
+    results = lab.run_lab(str(tmp_path / "s.json"), "s", "train")
+    assert isinstance(results, list) and len(results) == 2
+    runs = sorted((tmp_path / "data").iterdir())
+    envs = [json.loads((r / "s_spec.json").read_text())["s"]["env"]["name"] for r in runs]
+    assert sorted(envs) == ["Acrobot-v1", "CartPole-v1"]
+    single = lab.run_lab(str(tmp_path / "s.json"), "s", "train", {"env": "CartPole-v1"})
+    assert isinstance(single, dict) and len(list((tmp_path / "data").iterdir())) == 3

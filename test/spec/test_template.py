@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from slm_lab.lib.error import SpecError
-from slm_lab.spec.template import expand_spec_params, fill_templates, parse_set_value
+from slm_lab.spec.template import fill_templates, parse_set_value, spec_params_sets
 
 
 @pytest.mark.parametrize("text, value", [
@@ -46,21 +46,24 @@ def test_fill_drops_spec_params():
     assert fill_templates(raw, {"env": "A-v0"}) == {"env": {"name": "A-v0"}}
 
 
-def test_expand_spec_params_product():
+def test_spec_params_sets_product():
     raw = {"env": [{"name": "${env}", "num_envs": "${n}"}], "spec_params": {"env": ["A-v0", "B-v0"], "n": [1, 8]}}
-    specs = expand_spec_params(raw)
-    assert [(s["env"][0]["name"], s["env"][0]["num_envs"]) for s in specs] == [
-        ("A-v0", 1), ("A-v0", 8), ("B-v0", 1), ("B-v0", 8)]
-    assert all("spec_params" not in s for s in specs)
+    assert spec_params_sets(raw) == [{"env": "A-v0", "n": "1"}, {"env": "A-v0", "n": "8"},
+                                     {"env": "B-v0", "n": "1"}, {"env": "B-v0", "n": "8"}]
+    # a variable --set fills already is not fanned out
+    assert spec_params_sets(raw, given=["env"]) == [{"n": "1"}, {"n": "8"}]
 
 
-def test_expand_without_spec_params_gives_itself():
-    assert expand_spec_params({"env": {"name": "A-v0"}}) == [{"env": {"name": "A-v0"}}]
+def test_spec_params_sets_without_spec_params_is_one_run():
+    assert spec_params_sets({"env": {"name": "A-v0"}}) == [{}]
+    assert spec_params_sets({"spec_params": {"env": ["A-v0"]}}, given=["env"]) == [{}]
 
 
-def test_expand_bad_spec_params_is_error():
-    with pytest.raises(SpecError, match="non-empty list"):
-        expand_spec_params({"spec_params": {"env": "A-v0"}})
+@pytest.mark.parametrize("values", ["A-v0", [], [["A-v0"]]])
+def test_bad_spec_params_is_error(values):
+    with pytest.raises(SpecError, match="non-empty list of plain values") as err:
+        spec_params_sets({"spec_params": {"env": values}})
+    assert err.value.key_path == "spec_params.env"
 
 
 def test_split_sets_vars_and_dotted_overrides():

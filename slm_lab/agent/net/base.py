@@ -29,7 +29,8 @@ class NetSpec(SpecModel):
     type: str
     clip_grad_val: float | None = Field(None, gt=0)
     loss_spec: dict[str, Any] = Field(default_factory=lambda: {"name": "MSELoss"})
-    optim_spec: dict[str, Any] | None = None
+    # the original lab's default too: Adam at torch's lr (1e-3)
+    optim_spec: dict[str, Any] = Field(default_factory=lambda: {"name": "Adam"})
     lr_scheduler_spec: dict[str, Any] | None = None
     update_type: Literal["replace", "polyak"] = "replace"
     update_frequency: int = Field(1, ge=1)

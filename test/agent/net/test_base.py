@@ -157,7 +157,7 @@ def test_build_heads_and_head_outputs_with_lead_dims():
 
 def test_net_spec_defaults():
     spec = NetSpec(type="MLPNet")
-    assert spec.loss_spec == {"name": "MSELoss"} and spec.optim_spec is None and spec.lr_scheduler_spec is None
+    assert spec.loss_spec == {"name": "MSELoss"} and spec.optim_spec == {"name": "Adam"} and spec.lr_scheduler_spec is None
     assert (spec.update_type, spec.update_frequency, spec.polyak_coef) == ("replace", 1, 0.0)
     assert spec.clip_grad_val is None and spec.gpu is False and not spec.shared
     assert make_net().device == torch.device("cpu")
