@@ -14,8 +14,8 @@ import math
 import os
 import platform
 import random
-import subprocess
 import shutil
+import subprocess
 import tempfile
 from collections.abc import Iterator, Mapping
 from datetime import datetime

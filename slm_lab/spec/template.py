@@ -82,7 +82,8 @@ def spec_params_sets(raw_spec: dict, given: Iterable[str] = ()) -> list[dict[str
     """The `--set` fills of each run the book's `spec_params` fans a spec out to: one per
     combination (their product) of the lists whose variable `given` does not fill already;
     [{}] when none is left, i.e. a single run."""
-    spec_params = {k: v for k, v in (raw_spec.get("spec_params") or {}).items() if k not in set(given)}
+    given = set(given)
+    spec_params = {k: v for k, v in (raw_spec.get("spec_params") or {}).items() if k not in given}
     for var, values in spec_params.items():
         if not isinstance(values, list) or not values or any(isinstance(v, (list, dict)) for v in values):
             raise SpecError(f"expected a non-empty list of plain values, got {values!r}",

@@ -293,15 +293,19 @@ def _spec_context(file: str, spec_name: str) -> Iterator[None]:
         raise SpecError(e.detail, file=file, spec_name=spec_name, key_path=e.key_path) from None
 
 
+def _read_raw(spec_file: str | Path, spec_name: str) -> tuple[str, dict]:
+    """(resolved file path, the named spec as the file has it)."""
+    path = resolve_spec_path(spec_file)
+    return str(path), select_spec(read_spec_file(path), spec_name, str(path))
+
+
 def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> Spec:
     """Resolve, read, select, template, normalise, map the env id and validate one spec.
 
     `sets` (CLI `--set k=v`): a plain key fills `${k}`; a dotted key (`env.max_frame`) overrides
     that key of the canonical spec, in either generation's file.
     """
-    path = resolve_spec_path(spec_file)
-    file = str(path)
-    raw = select_spec(read_spec_file(path), spec_name, file)
+    file, raw = _read_raw(spec_file, spec_name)
     variables, overrides = split_sets(sets)
     with _spec_context(file, spec_name):
         canonical = normalize_spec(fill_templates(raw, variables), spec_name)
@@ -313,8 +317,7 @@ def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None
 def fan_out_sets(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> list[dict[str, str]]:
     """The `--set` pairs of each run a command makes, in order: `sets` alone, or with the book's
     `spec_params`, `sets` plus one combination of the lists it leaves open (each env of `${env}`)."""
-    path = resolve_spec_path(spec_file)
-    raw = select_spec(read_spec_file(path), spec_name, str(path))
+    file, raw = _read_raw(spec_file, spec_name)
     sets = sets or {}
-    with _spec_context(str(path), spec_name):
+    with _spec_context(file, spec_name):
         return [{**sets, **fan} for fan in spec_params_sets(raw, split_sets(sets)[0])]

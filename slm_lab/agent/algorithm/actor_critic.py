@@ -150,9 +150,7 @@ class ActorCritic(Reinforce):
         a = self.algorithm_spec
         if a.normalize_advantages:
             advs = math_util.standardize(advs)
-        self.train_pd = pd
-        bonus = policy_util.entropy_bonus(pd, self.entropy_coef.val)
-        return -a.policy_loss_coef * (pd.log_prob(actions) * advs).mean() - bonus
+        return -a.policy_loss_coef * (pd.log_prob(actions) * advs).mean() - self.entropy_bonus(pd)
 
     def calc_val_loss(self, raw_v: torch.Tensor, v_targets: torch.Tensor) -> torch.Tensor:
         """val_loss_coef · loss_fn(V(s), V^tar), in symlog or running-std units when asked."""

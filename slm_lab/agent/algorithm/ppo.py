@@ -76,9 +76,7 @@ class PPO(ActorCritic):
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
         # standardised per minibatch, as baselines and SB3 do
         advs = math_util.standardize(mb["advs"]) if a.normalize_advantages and standardize else mb["advs"]
-        self.train_pd = pd
-        policy_loss = (clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps)
-                       - policy_util.entropy_bonus(pd, self.entropy_coef.val))
+        policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) - self.entropy_bonus(pd)
         if a.clip_vloss or a.clip_val_loss:
             v_targets = math_util.symlog(mb["v_targets"]) if a.symlog else mb["v_targets"]
             val_loss = a.val_loss_coef * clipped_val_loss(raw_v, mb["old_raw_v"], v_targets, eps)

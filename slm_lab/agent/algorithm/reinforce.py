@@ -49,8 +49,7 @@ class Reinforce(Algorithm):
             rets = math_util.center(rets)
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         policy_loss = -(pd.log_prob(batch["actions"][valid]) * rets).mean()
-        self.train_pd = pd
-        loss = policy_loss - policy_util.entropy_bonus(pd, self.entropy_coef.val)
+        loss = policy_loss - self.entropy_bonus(pd)
         self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
         self.loss = loss.detach()
         return self.loss
@@ -58,6 +57,11 @@ class Reinforce(Algorithm):
     def update(self) -> None:
         self.entropy_coef.update(self.clock.frame)
         self.explore_var.update(self.clock.frame)
+
+    def entropy_bonus(self, pd: torch.distributions.Distribution) -> torch.Tensor | float:
+        """β · mean H[π] of a training batch's policy, which is kept for the logged entropy."""
+        self.train_pd = pd
+        return policy_util.entropy_bonus(pd, self.entropy_coef.val)
 
     @property
     def entropy(self) -> torch.Tensor:
