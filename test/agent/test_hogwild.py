@@ -1,6 +1,7 @@
 import multiprocessing as mp
 import pickle
 
+import pandas as pd
 import pytest
 import torch
 
@@ -8,7 +9,10 @@ from slm_lab.agent.hogwild import GlobalNets, share_optim_state
 from slm_lab.agent.net import net_util
 from slm_lab.agent.net.mlp import MLPNet
 from slm_lab.env.clock import Clock
+from slm_lab.experiment.control import Trial
+from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
+from slm_lab.spec import load_spec_dict
 
 STEPS = 20
 
@@ -120,7 +124,6 @@ def _algorithm_worker(spec_dict, global_nets):
     """A worker agent built on global nets, as a Hogwild session builds it."""
     from slm_lab.agent.agent import Agent
     from slm_lab.env import make_env
-    from slm_lab.spec import load_spec_dict
 
     spec = load_spec_dict(spec_dict)
     return Agent(spec, make_env(spec.env, 1), global_nets)
@@ -157,3 +160,55 @@ def test_a_worker_algorithm_trains_the_global_nets_and_its_targets_start_from_th
     for name, net in global_nets.nets.items():
         assert any(not torch.equal(a, b) for a, b in zip(net.parameters(), before[name])), name
         assert (alg.nets[name] is net) == (mode == "shared")
+
+
+AC_NET = {"type": "MLPNet", "hid_layers": [64, 64], "hid_layers_activation": "tanh", "init_fn": "orthogonal_",
+          "clip_grad_val": 0.5, "use_same_optim": True, "optim_spec": {"name": "Adam", "lr": 0.001}}
+
+
+def _hogwild_cartpole_spec(mode: str, algorithm: dict, max_frame: int, net: dict = AC_NET,
+                           memory: dict | None = None) -> dict:
+    """Two workers of one global agent on CartPole-v1, 2 envs each (the lab's A3C/DPPO nets by default)."""
+    return {"name": "hw", "agent": {"name": "hw", "algorithm": algorithm, "net": net,
+                                    "memory": memory or {"name": "OnPolicyBatchReplay"}},
+            "env": {"name": "CartPole-v1", "num_envs": 2, "max_frame": max_frame},
+            "meta": {"distributed": mode, "eval_frequency": 1000, "max_session": 2, "random_seed": 0}}
+
+
+def _global_agent_return(tmp_path, spec_dict: dict) -> float:
+    """Train the trial; the global agent's mean return over its last 5 checkpoints."""
+    run_dir = RunDir.create("hw", tmp_path)
+    Trial(load_spec_dict(spec_dict), run_dir).run()
+    global_df = pd.read_csv(run_dir.path("info", "hw_t0_global_df_eval.csv"))
+    return float(global_df["total_reward"].iloc[-5:].mean())
+
+
+@pytest.mark.parametrize("mode", ["shared", "synced"])
+def test_a3c_learns_cartpole(tmp_path, mode):
+    """A3C (Mnih et al. 2016): ActorCritic with 10-step returns on two Hogwild workers.
+
+    Hogwild races, so no two runs are alike: the threshold sits far below what the global
+    agent reached in 16 runs of each mode (182-500 shared, 278-500 synced; random play gets 22).
+    """
+    algorithm = {"name": "ActorCritic", "gamma": 0.99, "num_step_returns": 10, "val_loss_coef": 0.5,
+                 "normalize_advantages": False,
+                 "entropy_coef_spec": {"name": "no_decay", "start_val": 0.01}}
+    assert _global_agent_return(tmp_path, _hogwild_cartpole_spec(mode, algorithm, 80000)) >= 100
+
+
+def test_dppo_learns_cartpole(tmp_path):
+    """DPPO (Heess et al. 2017): PPO's clipped objective on two Hogwild workers (15 runs: 497.8-500)."""
+    algorithm = {"name": "PPO", "gamma": 0.98, "lam": 0.8, "val_loss_coef": 0.5, "time_horizon": 32,
+                 "minibatch_size": 64, "training_epoch": 10, "entropy_coef_spec": None,
+                 "clip_eps_spec": {"name": "no_decay", "start_val": 0.2}}
+    assert _global_agent_return(tmp_path, _hogwild_cartpole_spec("shared", algorithm, 30000)) >= 400
+
+
+def test_async_sac_learns_cartpole(tmp_path):
+    """Async SAC: SoftActorCritic's nets trained by two Hogwild workers (12 runs: 201.7-272.9)."""
+    from test.agent.algorithm.test_sac import SAC_MEMORY, SAC_NET
+
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "gamma": 0.99,
+                 "training_start_step": 500, "training_iter": 1}
+    spec = _hogwild_cartpole_spec("shared", algorithm, 16000, SAC_NET, SAC_MEMORY)
+    assert _global_agent_return(tmp_path, spec) >= 100
