@@ -14,6 +14,8 @@ from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
 from slm_lab.spec import load_spec_dict
 
+from test.agent.algorithm.learning import cartpole_spec, make_agent
+
 STEPS = 20
 
 
@@ -139,8 +141,6 @@ def _algorithm_worker(spec_dict, global_nets):
      {"name": "Replay", "batch_size": 8, "max_size": 100}, {"type": "MLPNet", "hid_layers": [8]}),
 ])
 def test_a_worker_algorithm_trains_the_global_nets_and_its_targets_start_from_them(mode, algorithm, memory, net):
-    from test.agent.algorithm.learning import cartpole_spec, make_agent
-
     spec_dict = cartpole_spec(algorithm, {**net, "optim_spec": {"name": "Adam", "lr": 0.01}}, memory,
                               max_frame=200, num_envs=2)
     global_nets = GlobalNets.from_algorithm(make_agent(spec_dict, seed=0).algorithm, mode)
@@ -169,17 +169,17 @@ AC_NET = {"type": "MLPNet", "hid_layers": [64, 64], "hid_layers_activation": "ta
 def _hogwild_cartpole_spec(mode: str, algorithm: dict, max_frame: int, net: dict = AC_NET,
                            memory: dict | None = None) -> dict:
     """Two workers of one global agent on CartPole-v1, 2 envs each (the lab's A3C/DPPO nets by default)."""
-    return {"name": "hw", "agent": {"name": "hw", "algorithm": algorithm, "net": net,
-                                    "memory": memory or {"name": "OnPolicyBatchReplay"}},
-            "env": {"name": "CartPole-v1", "num_envs": 2, "max_frame": max_frame},
-            "meta": {"distributed": mode, "eval_frequency": 1000, "max_session": 2, "random_seed": 0}}
+    spec = cartpole_spec(algorithm, net, memory, max_frame=max_frame, num_envs=2)
+    spec["meta"] = {"distributed": mode, "eval_frequency": 1000, "max_session": 2, "random_seed": 0}
+    return spec
 
 
 def _global_agent_return(tmp_path, spec_dict: dict) -> float:
     """Train the trial; the global agent's mean return over its last 5 checkpoints."""
-    run_dir = RunDir.create("hw", tmp_path)
+    name = spec_dict["name"]
+    run_dir = RunDir.create(name, tmp_path)
     Trial(load_spec_dict(spec_dict), run_dir).run()
-    global_df = pd.read_csv(run_dir.path("info", "hw_t0_global_df_eval.csv"))
+    global_df = pd.read_csv(run_dir.path("info", f"{name}_t0_global_df_eval.csv"))
     return float(global_df["total_reward"].iloc[-5:].mean())
 
 
