@@ -5,14 +5,15 @@ One run reports, on PongNoFrameskip-v4 with N envs (default 8):
   max-and-skip 4, episodic life, fire reset, 84×84 grayscale, 4-frame stack) and of SB3's
   make_atari_env (AtariWrapper: the same steps, resized with OpenCV) + VecFrameStack(4);
 - train: frames per second of a fixed frame budget (--frames, default 20k) of the lab's PPO and
-  A2C, each a Session built from the book's spec (../shared/specs/book/benchmark/ppo/ppo_pong.json,
-  a2c/a2c_gae_pong.json) with overrides (num_envs, max_frame, checkpoints; --set k=v for more),
-  and of SB3's PPO and A2C with the same hyperparameters, read from those specs: n_steps
-  (time_horizon / training_frequency), batch 256, epochs 4, gamma, GAE lambda, clip, entropy and
-  value coefficients, grad-norm clip, lr, RMSprop for A2C, advantage normalisation, and the
-  specs' CNN (conv 32×8/4, 64×4/2, 32×3/1, fc 512, shared by actor and critic, orthogonal init,
-  pixels / 255) as an SB3 features extractor. With --bf16 the lab also trains with the specs'
-  ConvNet in bfloat16 autocast (`agent.net.precision`), row lab_bf16: SB3 has no such option.
+  A2C, each a Session built from the book's spec (ppo/ppo_pong.json, a2c/a2c_gae_pong.json in the
+  book branch's spec folder, --book-specs) with overrides (num_envs, max_frame, checkpoints;
+  --set k=v for more), and of SB3's PPO and A2C with the same hyperparameters, read from those
+  specs: n_steps (time_horizon / training_frequency), batch 256, epochs 4, gamma, GAE lambda,
+  clip, entropy and value coefficients, grad-norm clip, lr, RMSprop for A2C, advantage
+  normalisation, and the specs' CNN (conv 32×8/4, 64×4/2, 32×3/1, fc 512, shared by actor and
+  critic, orthogonal init, pixels / 255) as an SB3 features extractor. With --bf16 the lab also
+  trains with the specs' ConvNet in bfloat16 autocast (`agent.net.precision`), row lab_bf16: SB3
+  has no such option.
 "frames" are agent steps × envs on both sides (the emulator runs 4× as many). Training FPS is
 measured after a warm-up (the first tenth of the budget, whole rollouts): from the lab's log
 checkpoint at the end of the warm-up to its last one, and for SB3 from the rollout that starts
@@ -20,8 +21,9 @@ after the warm-up to the end of learn(). Both use one torch thread (OMP_NUM_THRE
 lab's Session) and the CPU unless --gpu. Stable-Baselines3 and OpenCV are an optional extra:
 
     pip install -e '.[benchmark]'
-    nice python benchmarks/pong_fps.py [--frames 20000] [--num-envs 8] [--algos ppo a2c] [--repeats 3]
-        [--no-sb3] [--bf16] [--gpu] [--set agent.algorithm.training_epoch=2]
+    nice python benchmarks/pong_fps.py --book-specs PATH/TO/book/benchmark [--frames 20000]
+        [--num-envs 8] [--algos ppo a2c] [--repeats 3] [--no-sb3] [--bf16] [--gpu]
+        [--set agent.algorithm.training_epoch=2]
 """
 
 from __future__ import annotations
@@ -37,9 +39,8 @@ from atari_env_fps import env_fps
 from bench_util import add_flush_denormal_flag, before_sb3, pin_one_thread
 
 ENV = "PongNoFrameskip-v4"
-BOOK = Path(__file__).resolve().parents[2] / "shared" / "specs" / "book" / "benchmark"
-SPECS = {"ppo": (BOOK / "ppo" / "ppo_pong.json", "ppo_pong"),
-         "a2c": (BOOK / "a2c" / "a2c_gae_pong.json", "a2c_gae_pong")}
+# (file in the book branch's slm_lab/spec/benchmark/, spec name)
+SPECS = {"ppo": ("ppo/ppo_pong.json", "ppo_pong"), "a2c": ("a2c/a2c_gae_pong.json", "a2c_gae_pong")}
 
 
 def rollout_frames(spec) -> int:
@@ -48,12 +49,13 @@ def rollout_frames(spec) -> int:
     return (a.time_horizon if spec.agent.name == "PPO" else a.training_frequency) * spec.env.num_envs
 
 
-def lab_spec(algo: str, frames: int, num_envs: int, gpu: bool, sets: dict[str, str]):
+def lab_spec(book: Path, algo: str, frames: int, num_envs: int, gpu: bool, sets: dict[str, str]):
     """The book spec with the run cut to about `frames` (rounded up to whole warm-ups of whole
     rollouts), a log checkpoint after every warm-up's worth of frames, one eval checkpoint at the end."""
     from slm_lab.spec import load_spec
 
-    spec_file, spec_name = SPECS[algo]
+    rel_path, spec_name = SPECS[algo]
+    spec_file = book / rel_path
     base = {"env.num_envs": str(num_envs), "agent.net.gpu": str(gpu).lower(), **sets}
     spec = load_spec(spec_file, spec_name, sets=base)
     per_round = rollout_frames(spec)
@@ -64,11 +66,12 @@ def lab_spec(algo: str, frames: int, num_envs: int, gpu: bool, sets: dict[str, s
                                                  "meta.eval_frequency": str(frames)}), warmup
 
 
-def lab_train_fps(algo: str, frames: int, num_envs: int, seed: int, gpu: bool, sets: dict[str, str]) -> dict:
+def lab_train_fps(book: Path, algo: str, frames: int, num_envs: int, seed: int, gpu: bool,
+                  sets: dict[str, str]) -> dict:
     from slm_lab.experiment.control import Session
     from slm_lab.experiment.run_data import RunDir
 
-    spec, warmup = lab_spec(algo, frames, num_envs, gpu, sets)
+    spec, warmup = lab_spec(book, algo, frames, num_envs, gpu, sets)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         session = Session(spec, RunDir.create(spec.name, tmp), 0, 0, seed=seed)
@@ -157,10 +160,11 @@ def sb3_model(algo: str, spec, seed: int, gpu: bool):
                use_rms_prop=optim["name"] == "RMSprop", **common)
 
 
-def sb3_train_fps(algo: str, frames: int, num_envs: int, seed: int, gpu: bool, sets: dict[str, str]) -> dict:
+def sb3_train_fps(book: Path, algo: str, frames: int, num_envs: int, seed: int, gpu: bool,
+                  sets: dict[str, str]) -> dict:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    spec, warmup = lab_spec(algo, frames, num_envs, gpu, sets)
+    spec, warmup = lab_spec(book, algo, frames, num_envs, gpu, sets)
 
     class Mark(BaseCallback):
         """(timesteps, time) at the first rollout start after the warm-up and at the end."""
@@ -191,6 +195,8 @@ def sb3_train_fps(algo: str, frames: int, num_envs: int, seed: int, gpu: bool, s
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--book-specs", type=Path, required=True, metavar="DIR",
+                        help="the original lab's book branch slm_lab/spec/benchmark folder (ppo/, a2c/)")
     parser.add_argument("--frames", type=int, default=20_000, help="training frames per run (agent steps × envs)")
     parser.add_argument("--num-envs", type=int, default=8)
     parser.add_argument("--env-steps", type=int, default=500, help="vector steps of the random-policy env runs")
@@ -224,10 +230,12 @@ def main() -> None:
             report("env", "sb3", sb3_env_fps(args.num_envs, args.env_steps, args.seed))
         for algo in args.algos:
             for impl, lab_sets in labs.items():
-                report(f"{algo} train", impl, lab_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, lab_sets))
+                report(f"{algo} train", impl, lab_train_fps(args.book_specs, algo, args.frames, args.num_envs,
+                                                            args.seed, args.gpu, lab_sets))
             if not args.no_sb3:
                 before_sb3(args.sb3_flush_denormal)
-                report(f"{algo} train", "sb3", sb3_train_fps(algo, args.frames, args.num_envs, args.seed, args.gpu, sets))
+                report(f"{algo} train", "sb3", sb3_train_fps(args.book_specs, algo, args.frames, args.num_envs,
+                                                             args.seed, args.gpu, sets))
     print(f"\n{ENV}, {args.num_envs} envs, {'CUDA' if args.gpu else 'CPU'}, 1 torch thread, "
           f"{'median of ' + str(args.repeats) if args.repeats > 1 else 'one run'}\n"
           f"{'':10s}" + "".join(f"{i + ' fps':>15s}" for i in [*labs, "sb3"])

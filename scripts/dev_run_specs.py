@@ -4,7 +4,7 @@ Each spec runs in its own `run_lab.py FILE NAME dev` subprocess (at most 10k fra
 session), so one crash or hang cannot stop the others. Specs whose nets are RecurrentNet are
 listed apart: that net type is another issue's work.
 
-    python scripts/dev_run_specs.py ../shared/specs/book/experimental/{a2c,ppo,sac,sil}/*.json
+    python scripts/dev_run_specs.py PATH/TO/book/experimental/{a2c,ppo,sac,sil}/*.json
 """
 
 from __future__ import annotations

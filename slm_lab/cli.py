@@ -10,7 +10,7 @@ from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
 
 log = logger.get_logger(__name__)
-DEMO = ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", "train")  # ../shared/DESIGN.md: PPO on CartPole
+DEMO = ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", "train")  # PPO on CartPole: README's Quick start
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "SLM Lab: modular deep reinforcement learning (Foundations of Deep Reinforcement Learning).\n\n"

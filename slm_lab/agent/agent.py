@@ -1,4 +1,4 @@
-"""Agent = Algorithm + Memory + Net(s) (book ch. 1, DESIGN.md §1)."""
+"""Agent = Algorithm + Memory + Net(s) (book ch. 1, docs/ARCHITECTURE.md §1)."""
 
 from __future__ import annotations
 

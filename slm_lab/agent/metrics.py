@@ -1,4 +1,4 @@
-"""MetricsTracker: the rows of a session's dataframes, one per checkpoint (DESIGN.md §4)."""
+"""MetricsTracker: the rows of a session's dataframes, one per checkpoint (docs/ARCHITECTURE.md §5)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Environments: gymnasium vector envs with the lab's preprocessing and Clock (DESIGN.md §1)."""
+"""Environments: gymnasium vector envs with the lab's preprocessing and Clock (docs/ARCHITECTURE.md §1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The lab's metrics (book ch. 11; DESIGN.md §5) as pure functions of checkpoint series.
+"""The lab's metrics (book ch. 11; docs/ARCHITECTURE.md §6) as pure functions of checkpoint series.
 
 Per session, over eval checkpoints i with return R_i and a random-policy baseline R_rand:
     strength_i = R_i - R_rand

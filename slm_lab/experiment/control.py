@@ -1,4 +1,4 @@
-"""Session → Trial (DESIGN.md §1): one agent in one env with one seed; sessions over seeds."""
+"""Session → Trial (docs/ARCHITECTURE.md §1, §2): one agent in one env with one seed; sessions over seeds."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Lab modes (DESIGN.md §3): what `slm-lab run SPEC_FILE SPEC_NAME MODE` does."""
+"""Lab modes (docs/ARCHITECTURE.md §4): what `slm-lab run SPEC_FILE SPEC_NAME MODE` does."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The run folder layout (DESIGN.md §4): data/{spec_name}_{ts}/ with info/, graph/, log/, model/."""
+"""The run folder layout (docs/ARCHITECTURE.md §5): data/{spec_name}_{ts}/ with info/, graph/, log/, model/."""
 
 from __future__ import annotations
 

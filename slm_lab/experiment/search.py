@@ -1,4 +1,4 @@
-"""Search mode (book ch. 11; DESIGN.md §1): an Experiment of Trials sampled by Ray Tune.
+"""Search mode (book ch. 11; docs/ARCHITECTURE.md §1): an Experiment of Trials sampled by Ray Tune.
 
 Each Ray Tune trial runs one full lab `Trial` (its sessions in parallel processes) with the
 searched values set along their dotted spec paths; all trials write into one run folder, trial

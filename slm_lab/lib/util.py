@@ -1,6 +1,6 @@
 """Pure helpers: atomic file writes, seeding, provenance (git SHA, package versions), timestamps.
 
-Writes are atomic (DESIGN.md §4): data goes to a temp file in the target's folder, is
+Writes are atomic (docs/ARCHITECTURE.md §5): data goes to a temp file in the target's folder, is
 fsync'ed, then `os.replace`d over the target, so a killed run leaves either the old file
 or the new one, never half of one.
 """

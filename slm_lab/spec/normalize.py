@@ -1,4 +1,4 @@
-"""Both spec generations (book v4 and v5) → one canonical dict (DESIGN.md §2).
+"""Both spec generations (book v4 and v5) → one canonical dict (docs/ARCHITECTURE.md §3).
 
 Canonical form: `{"name", "agent": {...}, "env": {...}, "meta": {...}, "search": {dotted keys}}`.
 """

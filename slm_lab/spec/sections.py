@@ -1,4 +1,4 @@
-"""The env and meta sections of the canonical spec (DESIGN.md §2)."""
+"""The env and meta sections of the canonical spec (docs/ARCHITECTURE.md §3)."""
 
 from __future__ import annotations
 

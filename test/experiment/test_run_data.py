@@ -1,4 +1,4 @@
-"""The run folder layout of slm_lab/experiment/run_data.py (DESIGN.md §4): names, prenames, spec files."""
+"""The run folder layout of slm_lab/experiment/run_data.py (docs/ARCHITECTURE.md §5): names, prenames, spec files."""
 
 import json
 import os

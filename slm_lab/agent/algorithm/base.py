@@ -1,4 +1,4 @@
-"""The Algorithm interface (DESIGN.md §1): act, train, update, save, load."""
+"""The Algorithm interface (docs/ARCHITECTURE.md §7): act, train, update, save, load."""
 
 from __future__ import annotations
 

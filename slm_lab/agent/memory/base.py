@@ -1,4 +1,4 @@
-"""The Memory interface (DESIGN.md §1): store transition batches, sample, decide when to train."""
+"""The Memory interface (docs/ARCHITECTURE.md §7): store transition batches, sample, decide when to train."""
 
 from __future__ import annotations
 

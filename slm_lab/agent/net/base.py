@@ -1,4 +1,4 @@
-"""The Net interface (DESIGN.md §1): a torch module with the lab's train_step."""
+"""The Net interface (docs/ARCHITECTURE.md §7): a torch module with the lab's train_step."""
 
 from __future__ import annotations
 
