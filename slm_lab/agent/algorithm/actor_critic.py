@@ -8,8 +8,9 @@ batch (Monte Carlo with an episodic memory). Every target bootstraps from V of t
 observation at a truncation and stops at a termination (math_util.calc_nstep_returns/calc_gaes).
 
 `net.shared`: one net with a value head beside the policy heads, trained on the summed loss;
-else a separate critic net with its own optimiser (`critic_optim_spec`, or the actor's when
-`use_same_optim`).
+else a separate critic net with its own optimiser. Keys actor_X / critic_X of the net spec set X
+for the actor / critic (critic_optim_spec, actor_arc); with `use_same_optim` the critic takes the
+actor's (net.base.actor_critic_specs).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.reinforce import Reinforce
 from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
 from slm_lab.agent.net import net_util
+from slm_lab.agent.net.base import actor_critic_specs
 from slm_lab.lib import math_util
 
 
@@ -81,15 +83,11 @@ class ActorCritic(Reinforce):
     def _build_nets(self, net_spec, env) -> None:
         pd_dim = policy_util.get_pdparam_dim(self.algorithm_spec.action_pdtype, env.action_space)
         pd_dims = pd_dim if isinstance(pd_dim, list) else [pd_dim]
-        actor_optim = net_spec.actor_optim_spec or net_spec.optim_spec
-        critic_optim = actor_optim if net_spec.use_same_optim else (
-            net_spec.critic_optim_spec or net_spec.optim_spec)
-        actor_spec = net_spec.model_copy(update={"optim_spec": actor_optim})
+        actor_spec, critic_spec = actor_critic_specs(net_spec)
         if self.shared:
             self.net = self.add_net("net", actor_spec, env.state_dim, [*pd_dims, 1])
         else:
             self.net = self.add_net("net", actor_spec, env.state_dim, pd_dim)
-            critic_spec = net_spec.model_copy(update={"optim_spec": critic_optim})
             self.critic_net = self.add_net("critic_net", critic_spec, env.state_dim, 1)
 
     def forward(self, states: torch.Tensor) -> tuple[torch.Tensor | list[torch.Tensor], torch.Tensor]:

@@ -54,11 +54,17 @@ class Algorithm(ABC):
         self.loss = NAN
         self.grad_norm = NAN
 
-    def add_net(self, name: str, net_spec, in_dim, out_dim) -> torch.nn.Module:
-        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler."""
-        from slm_lab.agent.net import NETS, net_util
+    def add_net(self, name: str, net_spec, in_dim, out_dim, spectral_norm: bool = False) -> torch.nn.Module:
+        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler.
+
+        spectral_norm: on its penultimate Linear (net.weights), before an optimiser or a
+        Hogwild global net sees the parameters.
+        """
+        from slm_lab.agent.net import NETS, net_util, weights
 
         net = NETS[net_spec.type](net_spec, in_dim, out_dim)
+        if spectral_norm:
+            weights.spectral_norm_penultimate(net)
         if self.global_nets is None:
             optim = net_util.get_optim(net, net_spec.optim_spec)
         else:

@@ -24,8 +24,9 @@ class CrossQ(SoftActorCritic):
 
     def _init_critics(self, critic_spec, env) -> None:
         in_dim, out_dim = self._critic_dims(env)
-        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim)
-        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim)
+        sn = self.algorithm_spec.spectral_norm
+        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
+        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
 
     def target_pairs(self) -> list:

@@ -29,7 +29,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
-from slm_lab.agent.net import NETS, net_util
+from slm_lab.agent.net import NETS, net_util, weights
 from slm_lab.agent.net.optim_step import optim_step
 
 
@@ -63,6 +63,8 @@ class SoftActorCritic(Algorithm):
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
         target_entropy: float | Literal["auto"] = "auto"
         log_alpha_max: float | None = None
+        # spectral norm on each critic's penultimate Linear (Gogianu et al. 2021), as the original v5
+        spectral_norm: bool = False
 
     # 'auto' H̄ = ratio · log|A|. Christodoulou 2019 uses 0.98; with the paper's sign of J_α that
     # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
@@ -94,12 +96,15 @@ class SoftActorCritic(Algorithm):
 
     def _init_critics(self, critic_spec, env) -> None:
         in_dim, out_dim = self._critic_dims(env)
-        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim)
-        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim)
+        sn = self.algorithm_spec.spectral_norm
+        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
+        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         # not in self.nets (no optimiser); they follow the online nets in update_targets
         self.target_q1_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
         self.target_q2_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
         for net, target in self.target_pairs():
+            if sn:  # the same layers as the online net, for copy and polyak_update
+                weights.spectral_norm_penultimate(target)
             net_util.copy(net, target)
             target.requires_grad_(False)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)

@@ -9,10 +9,14 @@ import torch
 from pydantic import Field, field_validator
 from torch import nn
 
-from slm_lab.agent.net import net_util
+from slm_lab.agent.net import net_util, weights
 from slm_lab.agent.net.optim_step import optim_step
+from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
 from slm_lab.spec.base import SpecModel
+
+
+log = logger.get_logger(__name__)
 
 
 class NonFiniteError(LabError):
@@ -33,7 +37,8 @@ class NetSpec(SpecModel):
     optim_spec: dict[str, Any] = Field(default_factory=lambda: {"name": "Adam"})
     lr_scheduler_spec: dict[str, Any] | None = None
     update_type: Literal["replace", "polyak"] = "replace"
-    update_frequency: int = Field(1, ge=1)
+    # frames between target-net updates; the original also took fractions (< 1: every step)
+    update_frequency: int | float = Field(1, gt=0)
     polyak_coef: float = Field(0.0, ge=0.0, le=1.0)  # weights the online net: see polyak_update
     gpu: bool | Literal["auto"] = False
     shared: bool = False
@@ -58,11 +63,19 @@ class NetSpec(SpecModel):
 
 
 class LayersSpec(NetSpec):
-    """Keys of the nets the lab builds from layers (MLP, conv, recurrent)."""
+    """Keys of the nets the lab builds from layers and output heads (MLP, conv, recurrent, arc).
+
+    init_fn: an nn.init function for every Linear/Conv weight (biases 0), with the gain of
+    hid_layers_activation. actor_init_std / critic_init_std: see weights.init_heads.
+    log_std_init: see Net.build_heads.
+    """
 
     hid_layers_activation: str = "relu"
     out_layer_activation: str | list[str | None] | None = None
     init_fn: str | None = None
+    log_std_init: float | None = None
+    actor_init_std: float | None = Field(None, ge=0)
+    critic_init_std: float | None = Field(None, ge=0)
 
     @field_validator("hid_layers_activation")
     @classmethod
@@ -80,6 +93,33 @@ class LayersSpec(NetSpec):
     @classmethod
     def _check_init_fn(cls, v: str | None) -> str | None:
         return net_util.check_init_fn(v)
+
+
+def actor_critic_specs(net_spec: NetSpec) -> tuple[NetSpec, NetSpec]:
+    """The actor's and the critic's net specs of an actor-critic, by the original's rule: a key
+    actor_X is X for the actor and critic_X is X for the critic (actor_optim_spec, critic_arc),
+    and with use_same_optim the critic is built from the actor's spec.
+
+    By that rule the original's nets never saw actor_init_std and critic_init_std (they became
+    an `init_std` no net reads), so the original's actor-critic runs had no head re-init; they
+    are dropped here too, with a warning, so those runs are reproduced.
+    """
+    fields = type(net_spec).model_fields
+    prefixed = [k for k in fields if k.startswith(("actor_", "critic_"))]
+    specs = []
+    for role in ("actor_", "critic_"):
+        update = {k: fields[k].default for k in prefixed}
+        for k in prefixed:
+            base = k.removeprefix(role)
+            if k.startswith(role) and base in fields and getattr(net_spec, k) is not None:
+                update[base] = getattr(net_spec, k)
+        specs.append(net_spec.model_copy(update=update))
+    dropped = [k for k in ("actor_init_std", "critic_init_std") if getattr(net_spec, k, None) is not None]
+    if dropped:
+        log.warning(f"net.{' and net.'.join(dropped)} have no effect on an actor-critic's nets, as in the "
+                    "original (its actor_/critic_ key split renamed them to init_std, which no net reads)")
+    actor, critic = specs
+    return actor, actor if net_spec.use_same_optim else critic
 
 
 class Net(nn.Module):
@@ -104,7 +144,15 @@ class Net(nn.Module):
         object.__setattr__(self, "global_net", net)
 
     def build_heads(self, d_in: int) -> nn.ModuleList:
-        """One Linear head (with its out_layer_activation) per out_dim entry; sets multi_head."""
+        """One Linear head (with its out_layer_activation) per out_dim entry; sets multi_head
+        and log_std.
+
+        With log_std_init, a Gaussian policy's heads [loc, scale] become a loc head and
+        `log_std`, one learnt log-scale per action dim that no state changes (CleanRL's
+        continuous PPO), starting at log_std_init. As in the original, only for two equal
+        heads of a multi-dim action: a 1-D action (there one 2-unit head) and a shared
+        actor-critic ([loc, scale, value]) keep their scale head.
+        """
         self.multi_head = isinstance(self.out_dim, (list, tuple))
         out_dims = list(self.out_dim) if self.multi_head else [self.out_dim]
         acts = getattr(self.net_spec, "out_layer_activation", None)
@@ -112,11 +160,35 @@ class Net(nn.Module):
             acts = [acts] * len(out_dims)
         elif len(acts) != len(out_dims):
             raise LabError(f"out_layer_activation {acts} needs one entry per head ({len(out_dims)})")
+        self.log_std = self._log_std(out_dims)
+        if self.log_std is not None:
+            out_dims, acts = out_dims[:1], acts[:1]
         return nn.ModuleList(net_util.linear_head(d_in, d, a) for d, a in zip(out_dims, acts))
+
+    def _log_std(self, out_dims: list[int]) -> nn.Parameter | None:
+        init = getattr(self.net_spec, "log_std_init", None)
+        if init is None:
+            return None
+        if len(out_dims) == 2 and out_dims[0] == out_dims[1] > 1:
+            return nn.Parameter(torch.full((out_dims[0],), float(init)))
+        # one head is a critic or logits built from the policy's spec: nothing to say then
+        if len(out_dims) > 1:
+            log.warning(f"net.log_std_init has no effect on heads {out_dims}: as in the original, "
+                        "only a policy of a multi-dim action with heads [loc, scale] takes it")
+        return None
+
+    def init_weights(self) -> None:
+        """The spec's init_fn over every Linear/Conv (heads too), then the head stds."""
+        spec = self.net_spec
+        if spec.init_fn is not None:
+            net_util.init_params(self, spec.init_fn, spec.hid_layers_activation)
+        weights.init_heads(self.heads, spec.actor_init_std, spec.critic_init_std)
 
     def head_outputs(self, z: torch.Tensor, lead: tuple[int, ...] | None = None) -> torch.Tensor | list[torch.Tensor]:
         """The heads applied to features z; outputs reshaped to `lead` leading dims when given."""
         outs = [head(z) if lead is None else head(z).reshape(*lead, -1) for head in self.heads]
+        if self.log_std is not None:
+            return [outs[0], self.log_std.expand_as(outs[0])]
         return outs if self.multi_head else outs[0]
 
     def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,

@@ -55,8 +55,7 @@ class ConvNet(Net):
         dims = [conv_dim, *net_spec.fc_hid_layers]
         self.fc = nn.Sequential(*net_util.fc_layers(dims, net_spec.hid_layers_activation))
         self.heads = self.build_heads(dims[-1])
-        if net_spec.init_fn is not None:
-            net_util.init_params(self, net_spec.init_fn, net_spec.hid_layers_activation)
+        self.init_weights()
         self.to(self.device)
         self.conv.to(memory_format=torch.channels_last)
 

@@ -22,7 +22,9 @@ class MLPNet(Net):
 
     class Spec(LayersSpec):
         hid_layers: list[int]
+        # after each hidden Linear: BatchNorm1d (CrossQ), else LayerNorm (BRO) when asked
         batch_norm: bool = False
+        layer_norm: bool = False
         # in the lab's own a2c_gae_cartpole spec; the original MLPNet never read it (only
         # ConvNet scales pixels by 1/255), so it is accepted, and warned about, as a no-op
         normalize: bool = False
@@ -42,14 +44,13 @@ class MLPNet(Net):
         self.body = nn.Sequential(*[layer for d_in, d_out in zip(dims[:-1], dims[1:])
                                     for layer in self._hid_layer(d_in, d_out)])
         self.heads = self.build_heads(dims[-1])
-        if net_spec.init_fn is not None:
-            net_util.init_params(self, net_spec.init_fn, net_spec.hid_layers_activation)
+        self.init_weights()
         self.to(self.device)
 
     def _hid_layer(self, d_in: int, d_out: int) -> list[nn.Module]:
-        norm = [nn.BatchNorm1d(d_out)] if self.net_spec.batch_norm else []
-        return [nn.Linear(d_in, d_out), *norm,
-                net_util.get_activation(self.net_spec.hid_layers_activation)]
+        spec = self.net_spec
+        norm = [nn.BatchNorm1d(d_out)] if spec.batch_norm else [nn.LayerNorm(d_out)] if spec.layer_norm else []
+        return [nn.Linear(d_in, d_out), *norm, net_util.get_activation(spec.hid_layers_activation)]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
         x = x.flatten(start_dim=x.dim() - self.in_ndim)

@@ -94,6 +94,8 @@ _NO_SPEC_SCHEDULERS = {"LambdaLR", "MultiplicativeLR", "SequentialLR", "ChainedS
 SCHEDULERS = {n: c for n, c in _classes(lr_sched, lr_sched.LRScheduler).items()
               if n not in _NO_SPEC_SCHEDULERS}
 LINEAR_TO_ZERO = "LinearToZero"  # the lab's own: lr * max(0, 1 - clock.frame / frame)
+# the original v5's: lr * max(min_factor, 1 - (1 - min_factor) * clock.frame / frame)
+LINEAR_TO_MIN = "LinearToMin"
 
 
 class NoOpLRScheduler:
@@ -168,12 +170,12 @@ def check_loss_spec(spec: dict[str, Any]) -> dict[str, Any]:
 
 
 def check_lr_scheduler_spec(spec: dict[str, Any] | None) -> dict[str, Any] | None:
-    """Validate {"name": torch.optim.lr_scheduler class or 'LinearToZero', **its kwargs}."""
+    """Validate {"name": torch.optim.lr_scheduler class, 'LinearToZero' or 'LinearToMin', **its kwargs}."""
     if not spec:
         return None
-    if spec.get("name") == LINEAR_TO_ZERO:
-        _check_kwargs("lr_scheduler", LINEAR_TO_ZERO, {"frame": True},
-                      [k for k in spec if k != "name"])
+    params = {LINEAR_TO_ZERO: {"frame": True}, LINEAR_TO_MIN: {"frame": True, "min_factor": False}}
+    if spec.get("name") in params:
+        _check_kwargs("lr_scheduler", spec["name"], params[spec["name"]], [k for k in spec if k != "name"])
         return spec
     return _check_class_spec("lr_scheduler", spec, SCHEDULERS, skip=1)
 
@@ -255,17 +257,20 @@ def get_lr_scheduler(optim: torch.optim.Optimizer, lr_scheduler_spec: dict[str, 
     """The lr scheduler of the spec (NoOpLRScheduler for null), stepped once per train_step.
 
     'LinearToZero' {"frame": F} scales lr by max(0, 1 - clock.frame / F): it reads the clock,
-    so it is right however often it is stepped and after a resume. The original lab's factor had
-    no max(0, ·), so past F frames its lr turned negative (gradient ascent); here lr stays 0.
+    so it is right however often it is stepped and after a resume. The book generation's factor
+    had no max(0, ·), so past F frames its lr turned negative (gradient ascent); here lr stays 0.
+    'LinearToMin' {"frame": F, "min_factor": m} (m 0.1 unless given, as in the original v5)
+    decays the same way to m at F frames and stays there: max(m, 1 - (1 - m) clock.frame / F).
     """
     spec = check_lr_scheduler_spec(lr_scheduler_spec)
     if spec is None:
         return NoOpLRScheduler(optim)
-    if spec["name"] == LINEAR_TO_ZERO:
+    if spec["name"] in (LINEAR_TO_ZERO, LINEAR_TO_MIN):
         if clock is None:
-            raise LabError("lr_scheduler 'LinearToZero' needs the env clock")
+            raise LabError(f"lr_scheduler '{spec['name']}' needs the env clock")
         frame = float(spec["frame"])
-        return lr_sched.LambdaLR(optim, lambda _: max(0.0, 1.0 - clock.frame / frame))
+        floor = float(spec.get("min_factor", 0.1)) if spec["name"] == LINEAR_TO_MIN else 0.0
+        return lr_sched.LambdaLR(optim, lambda _: max(floor, 1.0 - (1.0 - floor) * clock.frame / frame))
     return SCHEDULERS[spec["name"]](optim, **{k: v for k, v in spec.items() if k != "name"})
 
 

@@ -56,8 +56,7 @@ class RecurrentNet(Net):
         self.num_dirs = 2 if net_spec.bidirectional else 1
         hid_dim = net_spec.rnn_hidden_size * self.num_dirs
         self.heads = self.build_heads(hid_dim)
-        if net_spec.init_fn is not None:  # Linear layers only: torch's RNN init suits the cells
-            net_util.init_params(self, net_spec.init_fn, act)
+        self.init_weights()  # Linear layers only: torch's RNN init suits the cells
         self.to(self.device)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:

@@ -6,7 +6,8 @@ from pydantic import ValidationError
 from torch import nn
 
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.base import LayersSpec, Net, NetSpec, NonFiniteError
+from slm_lab.agent.net import MLPNet
+from slm_lab.agent.net.base import LayersSpec, Net, NetSpec, NonFiniteError, actor_critic_specs
 from slm_lab.lib.error import LabError
 
 W = [1.0, 2.0, 3.0]
@@ -177,3 +178,23 @@ def test_out_layer_activation_list_entries_are_checked():
     assert LayersSpec(type="X", out_layer_activation=["tanh", None]).out_layer_activation == ["tanh", None]
     with pytest.raises(ValidationError, match=r"out_layer_activation[\s\S]*did you mean 'relu'"):
         LayersSpec(type="X", out_layer_activation=["tanh", "rleu"])
+
+
+def test_actor_critic_specs_split_actor_and_critic_keys():
+    actor_optim, critic_optim = {"name": "Adam", "lr": 1e-3}, {"name": "SGD", "lr": 1e-2}
+    spec = MLPNet.Spec.model_validate({
+        "type": "MLPNet", "hid_layers": [8], "actor_optim_spec": actor_optim, "critic_optim_spec": critic_optim,
+        "actor_init_std": 0.01, "critic_init_std": 1.0})
+    actor, critic = actor_critic_specs(spec)
+    assert actor.optim_spec == actor_optim and critic.optim_spec == critic_optim
+    # as the original: its split renamed the stds to init_std, which no net read
+    for s in (actor, critic):
+        assert s.actor_init_std is None and s.critic_init_std is None and s.actor_optim_spec is None
+    assert spec.actor_init_std == 0.01  # the spec itself is not changed
+
+
+def test_actor_critic_specs_use_same_optim_builds_the_critic_from_the_actor():
+    spec = MLPNet.Spec.model_validate({"type": "MLPNet", "hid_layers": [8], "use_same_optim": True,
+                                       "critic_optim_spec": {"name": "SGD", "lr": 1e-2}})
+    actor, critic = actor_critic_specs(spec)
+    assert critic is actor and actor.optim_spec == {"name": "Adam"}

@@ -124,3 +124,32 @@ def test_train_step_hogwild_steps_global_and_pulls_back(clock):
     local_optim = torch.optim.SGD(local.parameters(), lr=0.1)
     with pytest.raises(LabError, match="global net's optimiser"):
         local.train_step(loss, local_optim, sched, clock)
+
+
+def test_layer_norm_after_each_hidden_linear_and_batch_norm_first():
+    net = MLPNet(make_spec(hid_layers=[8, 4], layer_norm=True), 4, 2)
+    assert [type(m) for m in net.body] == [nn.Linear, nn.LayerNorm, nn.ReLU, nn.Linear, nn.LayerNorm, nn.ReLU]
+    assert net.body[1].normalized_shape == (8,)
+    both = MLPNet(make_spec(hid_layers=[8], layer_norm=True, batch_norm=True), 4, 2)
+    assert [type(m) for m in both.body] == [nn.Linear, nn.BatchNorm1d, nn.ReLU]  # as the original
+
+
+def test_log_std_init_replaces_the_scale_head_with_one_parameter():
+    net = MLPNet(make_spec(log_std_init=-0.5), 4, [3, 3])
+    assert len(net.heads) == 1 and torch.equal(net.log_std.data, torch.full((3,), -0.5))
+    loc, log_std = net(torch.randn(5, 4))
+    assert loc.shape == log_std.shape == (5, 3) and (log_std == -0.5).all()
+    log_std.sum().backward()
+    assert torch.equal(net.log_std.grad, torch.full((3,), 5.0))  # one per state of the batch
+    assert "log_std" in net.state_dict()
+
+
+@pytest.mark.parametrize("out_dim", [[1, 1], [3, 3, 1], 2])
+def test_log_std_init_keeps_the_heads_of_a_1d_action_or_a_shared_net(out_dim):
+    net = MLPNet(make_spec(log_std_init=0.0), 4, out_dim)
+    assert net.log_std is None and len(net.heads) == (len(out_dim) if isinstance(out_dim, list) else 1)
+
+
+def test_fractional_update_frequency_is_accepted():
+    assert make_spec(update_frequency=0.9).update_frequency == 0.9
+    assert make_spec(update_frequency=100).update_frequency == 100

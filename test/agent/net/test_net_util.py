@@ -123,6 +123,31 @@ def test_linear_to_zero_reads_clock_frame(clock):
         net_util.get_lr_scheduler(optim, {"name": "LinearToZero", "frame": 10})
 
 
+@pytest.mark.parametrize("spec, lrs", [
+    # lr = 0.2 * max(m, 1 - (1 - m) * frame / 1000) with the default m = 0.1:
+    # frame 250 -> 0.2 * 0.775 = 0.155, 500 -> 0.2 * 0.55 = 0.11, 1000 and 3000 -> 0.2 * 0.1 = 0.02
+    ({"name": "LinearToMin", "frame": 1000}, [0.155, 0.11, 0.02, 0.02]),
+    # m = 0.033: 250 -> 0.2 * (1 - 0.967 / 4) = 0.15165, 500 -> 0.2 * 0.5165 = 0.1033, then 0.0066
+    ({"name": "LinearToMin", "frame": "1000", "min_factor": 0.033}, [0.15165, 0.1033, 0.0066, 0.0066]),
+])
+def test_linear_to_min_decays_to_its_floor_by_clock_frame(clock, spec, lrs):
+    optim = torch.optim.SGD(nn.Linear(1, 1).parameters(), lr=0.2)
+    sched = net_util.get_lr_scheduler(optim, spec, clock)
+    assert sched.get_last_lr()[0] == pytest.approx(0.2)
+    for frame, lr in zip([250, 500, 1000, 3000], lrs):
+        clock.frame = frame
+        optim.step()
+        sched.step()
+        assert optim.param_groups[0]["lr"] == pytest.approx(lr)
+
+
+def test_linear_to_min_spec_errors():
+    with pytest.raises(ValidationError, match="'LinearToMin' has no parameter 'min_lr'"):
+        net_spec(lr_scheduler_spec={"name": "LinearToMin", "frame": 10, "min_lr": 0.1})
+    with pytest.raises(ValidationError, match=r"'LinearToMin' needs parameter\(s\) \['frame'\]"):
+        net_spec(lr_scheduler_spec={"name": "LinearToMin", "min_factor": 0.1})
+
+
 def test_copy():
     src, dst = linear(2.0, 1.0), linear(0.0, 0.0)
     net_util.copy(src, dst)
