@@ -10,8 +10,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 ARCHITECTURE = ROOT / "docs" / "ARCHITECTURE.md"
 OUTSIDE = ("DESIGN" + ".md", "../" + "shared")  # spelt apart so that this file does not match
-# docs/BENCHMARKS.md is generated: each row names the spec file its run read, as the run saw it
-GENERATED = {"docs/BENCHMARKS.md"}
 BINARY = (".png", ".jpg", ".gif", ".mp4", ".pt", ".pdf")
 
 
@@ -29,8 +27,6 @@ def test_no_file_points_outside_the_repo():
     """Only tests that read the original lab's spec files from the sibling folder may name it."""
     found = []
     for name in repo_files():
-        if name in GENERATED:
-            continue
         text = (ROOT / name).read_text(errors="replace")
         for ref in OUTSIDE:
             if ref in text and not (ref == OUTSIDE[1] and name.startswith("test/")):

@@ -108,6 +108,10 @@ def _spec_file_label(spec_file: str | None) -> str:
     if not spec_file:
         return "?"
     path = Path(spec_file)
+    parts = path.resolve().parts
+    for i in range(len(parts) - 2):  # the original lab's libraries, wherever a user keeps them
+        if parts[i] == "specs" and parts[i + 1] in ("book", "v5"):
+            return f"original {parts[i + 1]}: " + "/".join(parts[i + 2:])
     for base, prefix in ((SPEC_DIR, "slm_lab/spec/"), (Path.cwd(), "")):
         try:
             return prefix + path.resolve().relative_to(base.resolve()).as_posix()

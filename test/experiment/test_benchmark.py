@@ -146,3 +146,12 @@ def test_runs_record_their_mode_and_machine(tmp_path):
     record = json.loads(path.read_text())["_run"]
     assert record["mode"] == "dev" and record["machine"] == machine_info()
     assert record["machine"]["cores"] >= 1 and record["machine"]["cpu"]
+
+
+@pytest.mark.parametrize("path, label", [
+    ("/anywhere/specs/v5/benchmark/ppo/ppo_cartpole.json", "original v5: benchmark/ppo/ppo_cartpole.json"),
+    ("/home/u/specs/book/experimental/a3c/a3c_cartpole.json", "original book: experimental/a3c/a3c_cartpole.json"),
+])
+def test_the_original_libraries_are_labelled_by_generation(path, label):
+    """A file of the original lab's libraries is named by generation, not by where it sits."""
+    assert benchmark._spec_file_label(path) == label
