@@ -12,16 +12,17 @@ import importlib
 import os
 import sys
 import warnings
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 from slm_lab.env import wrappers
 from slm_lab.env.clock import Clock
-from slm_lab.env.normalize import RunningNorm
+from slm_lab.env.normalize import ReturnNorm, RunningNorm, clip_bound
+from slm_lab.env.vector import make_vector_env
 from slm_lab.lib.error import LabError, did_you_mean
 from slm_lab.lib.logger import get_logger
 
@@ -34,9 +35,10 @@ logger = get_logger(__name__)
 RECENT_SIZE = 100  # finished-episode returns kept for metrics, at least one per env
 ATARI_SKIP = 4  # frames per agent step (MaxAndSkip)
 ATARI_FRAME_OP_LEN = 4  # the book's and Mnih et al.'s stack, also for v5 specs that give none
+ATARI_SIZE = (84, 84)  # frames' (width, height) unless env.image_downsize says otherwise
 
 
-def _ensure_registered(name: str) -> None:
+def ensure_registered(name: str) -> None:
     """Registers ale-py's Atari ids on first need: importing ale_py is slow and often unneeded."""
     if name in gym.registry:
         return
@@ -52,14 +54,15 @@ def _check_spec(env_spec: EnvSpec) -> str | None:
     returns the gymnasium id the name resolves to (None for an env class)."""
     env_class, env_id = resolve_env(env_spec.name)
     if env_class is None:
-        _ensure_registered(env_id)
+        ensure_registered(env_id)
         if env_id not in gym.registry:
             hint = did_you_mean(env_id, gym.registry.keys())
             raise LabError(f"env '{env_spec.name}' is not a registered gymnasium id{hint}")
     if env_id is not None and wrappers.is_atari(env_id):
         return env_id
-    if env_spec.life_loss_info:
-        raise LabError(f"env '{env_spec.name}': life_loss_info needs an Atari (ALE) env")
+    for key in ("life_loss_info", "image_downsize"):
+        if getattr(env_spec, key):
+            raise LabError(f"env '{env_spec.name}': {key} needs an Atari (ALE) env")
     if env_spec.frame_op is not None and env_spec.frame_op_len is None:
         raise LabError(f"env '{env_spec.name}': frame_op '{env_spec.frame_op}' needs frame_op_len")
     return env_id
@@ -70,32 +73,49 @@ def make_single_env(env_spec: EnvSpec, render_mode: str | None = None, training:
 
     `training` False (eval, enjoy, random baselines) plays full Atari games: no life-loss ends.
     """
-    kwargs: dict[str, Any] = {"render_mode": render_mode} if render_mode else {}
+    kwargs: dict[str, Any] = env_spec.env_kwargs
+    if render_mode:
+        kwargs["render_mode"] = render_mode
     if env_spec.repeat_action_probability is not None:
         kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
     env_class, env_id = resolve_env(env_spec.name)
     if env_class is not None:
-        env = env_class(**kwargs)
+        env = _construct(env_spec, env_class, **kwargs)
         return _stack_frames(gym.wrappers.TimeLimit(env, env_spec.max_t) if env_spec.max_t else env, env_spec)
-    _ensure_registered(env_id)
+    ensure_registered(env_id)
     if wrappers.is_atari(env_id):
-        return _make_atari(env_spec.model_copy(update={"name": env_id}), kwargs, training)
+        return _make_atari(env_spec, env_id, kwargs, training)
     # max_episode_steps replaces the id's registered TimeLimit rather than stacking a second one
-    return _stack_frames(gym.make(env_id, max_episode_steps=env_spec.max_t, **kwargs), env_spec)
+    return _stack_frames(_construct(env_spec, gym.make, env_id, max_episode_steps=env_spec.max_t, **kwargs),
+                         env_spec)
 
 
-def _make_atari(env_spec: EnvSpec, kwargs: dict[str, Any], training: bool) -> gym.Env:
-    """An ALE game with the book's preprocessing (wrappers.wrap_atari).
+def _construct(env_spec: EnvSpec, make: Callable[..., gym.Env], *args: Any, **kwargs: Any) -> gym.Env:
+    """make(*args, **kwargs); an env that rejects the spec's keyword arguments is bad input."""
+    try:
+        return make(*args, **kwargs)
+    except (TypeError, ValueError, AssertionError) as err:  # gymnasium envs check values by assert
+        if not env_spec.env_kwargs:
+            raise
+        raise LabError(f"env '{env_spec.name}' rejects the spec's keyword arguments "
+                       f"{env_spec.env_kwargs}: {err}") from err
+
+
+def _make_atari(env_spec: EnvSpec, env_id: str, kwargs: dict[str, Any], training: bool) -> gym.Env:
+    """An ALE game with the book's preprocessing (wrappers.wrap_atari), frames resized to
+    image_downsize ([width, height], 84×84 by default).
 
     frameskip=1 because MaxAndSkip does the skipping (ALE/*-v5 ids would skip 4 on their own);
     their sticky actions (0.25) stay unless the spec sets repeat_action_probability. max_t counts
     agent steps, so the emulator's limit is max_t · 4 frames, below the return tracking.
     """
     max_frames = env_spec.max_t * ATARI_SKIP if env_spec.max_t else None
-    env = gym.make(env_spec.name, max_episode_steps=max_frames, frameskip=1, obs_type="grayscale", **kwargs)
+    env = _construct(env_spec, gym.make, env_id, max_episode_steps=max_frames, frameskip=1,
+                     obs_type="grayscale", **kwargs)
     return wrappers.wrap_atari(env, training, env_spec.frame_op or "concat",
                                env_spec.frame_op_len or ATARI_FRAME_OP_LEN,
-                               episodic_life=env_spec.life_loss_info is not False)
+                               episodic_life=env_spec.life_loss_info is not False,
+                               size=env_spec.image_downsize or ATARI_SIZE)
 
 
 def _stack_frames(env: gym.Env, env_spec: EnvSpec) -> gym.Env:
@@ -103,6 +123,11 @@ def _stack_frames(env: gym.Env, env_spec: EnvSpec) -> gym.Env:
     if env_spec.frame_op is None and env_spec.frame_op_len is None:
         return env
     return wrappers.FrameStack(env, env_spec.frame_op or "concat", env_spec.frame_op_len)
+
+
+def _stack_len(env_spec: EnvSpec, is_atari: bool) -> int | None:
+    """k where make_single_env tops each env with a FrameStack of k frames, else None."""
+    return env_spec.frame_op_len or ATARI_FRAME_OP_LEN if is_atari else env_spec.frame_op_len
 
 
 def _is_class_path(name: str) -> bool:
@@ -176,21 +201,18 @@ class Env:
         self.reward_scale = env_spec.reward_scale
         self.seed = seed
         make_fn = functools.partial(make_single_env, env_spec, render_mode, training)
-        # copy=False: _process_obs already makes the copy we own
-        self.u_env = SyncVectorEnv([make_fn] * self.num_envs, copy=False,
-                                   autoreset_mode=AutoresetMode.SAME_STEP)
+        self.u_env = make_vector_env(make_fn, self.num_envs, env_id, render_mode)
         self.observation_space = self.u_env.single_observation_space
         self.action_space = self.u_env.single_action_space
         self.is_discrete, self.action_dim = _action_info(self.action_space, self.name)
         self.state_dim: tuple[int, ...] = self.observation_space.shape
         # k when each observation is a FrameStack of the last k frames (oldest first), else None:
         # a replay memory then stores each frame once (memory/frames.py)
-        top = self.u_env.envs[0]
-        self.frame_op_len: int | None = top.k if isinstance(top, wrappers.FrameStack) else None
+        self.frame_op_len = _stack_len(env_spec, self.is_atari)
         # uint8 images stay uint8 end to end (4x less memory; a ConvNet with normalize scales them)
         self.is_image = self.observation_space.dtype == np.uint8 and len(self.state_dim) >= 2
         self.clock = Clock(self.max_frame, self.num_envs)
-        self.obs_norm = RunningNorm(self.state_dim) if env_spec.normalize_state else None
+        self._init_normalization(env_spec)
         self._reset_seed = seed
         if seed is not None:
             self.action_space.seed(seed)
@@ -198,6 +220,18 @@ class Env:
         self._init_episode_tracking()
         logger.info(f"Env {self.name}: num_envs={self.num_envs}, obs {self.state_dim}, "
                     f"action {self.action_space}, max_t={self.max_t}, max_frame={self.max_frame}")
+
+    def _init_normalization(self, env_spec: EnvSpec) -> None:
+        """Observation and reward statistics (v5's keys; the book's normalize_state is
+        normalize_obs), updated in training only: eval envs get the training env's (evaluate.py)."""
+        normalize_obs = env_spec.normalize_obs or env_spec.normalize_state
+        self.clip_obs = clip_bound(env_spec.clip_obs, normalize_obs)  # raw observations too
+        self.obs_norm = RunningNorm(self.state_dim, clip=self.clip_obs) if normalize_obs else None
+        self.reward_norm = ReturnNorm(self.num_envs, env_spec._gamma) if env_spec.normalize_reward else None
+        if self.reward_norm is not None:
+            self.reward_norm.frozen = not self.training
+        clip = clip_bound(env_spec.clip_reward, env_spec.normalize_reward)
+        self.clip_reward = (-clip, clip) if isinstance(clip, float) else clip
 
     def _init_episode_tracking(self) -> None:
         n = self.num_envs
@@ -221,16 +255,19 @@ class Env:
         self._reset_seed = None  # later resets continue each sub-env's RNG instead of replaying it
         self._ep_returns[:] = 0.0
         self._ep_lengths[:] = 0
+        if self.reward_norm is not None:
+            self.reward_norm.reset()
         return self._process_obs(obs, update=True)
 
     def _process_obs(self, obs: np.ndarray, update: bool) -> np.ndarray:
-        """float32 or uint8 images (a copy we own), normalised if asked; final observations do not
-        update the statistics because the rows they replace were already counted as next states."""
-        if self.is_image and self.obs_norm is None:
-            return obs.copy()
+        """float32 or uint8 images (a copy we own), normalised or clipped if asked; final observations
+        do not update the statistics because the rows they replace were already counted as next
+        states."""
+        if self.obs_norm is None and self.clip_obs is None:
+            return obs.copy() if self.is_image else obs.astype(np.float32)
         state = obs.astype(np.float32)
         if self.obs_norm is None:
-            return state
+            return np.clip(state, -self.clip_obs, self.clip_obs, out=state)
         if update:
             self.obs_norm.update(state)
         return self.obs_norm.normalize(state)
@@ -256,7 +293,7 @@ class Env:
             num_done = ended.size
         info["final_obs"] = final_obs
         self.clock.tick_step(num_done)
-        return next_state, self._scale_reward(reward), terminated, truncated, info
+        return next_state, self._shape_reward(reward, terminated, truncated), terminated, truncated, info
 
     def _prep_action(self, action: Any) -> np.ndarray:
         """Discrete: int64 (num_envs,); Box: (num_envs, *shape) clipped to the space's bounds."""
@@ -266,12 +303,17 @@ class Env:
         action = np.asarray(action, dtype=space.dtype).reshape(self.num_envs, *space.shape)
         return np.clip(action, space.low, space.high)
 
-    def _scale_reward(self, reward: np.ndarray) -> np.ndarray:
-        if self.reward_scale is None:
-            return reward.astype(np.float32)
+    def _shape_reward(self, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray) -> np.ndarray:
+        """What learners see: reward_scale, then normalize_reward, then clip_reward (float32)."""
         if self.reward_scale == "sign":
-            return np.sign(reward).astype(np.float32)
-        return (reward * self.reward_scale).astype(np.float32)
+            reward = np.sign(reward)
+        elif self.reward_scale is not None:
+            reward = reward * self.reward_scale
+        if self.reward_norm is not None:
+            reward = self.reward_norm(reward, terminated, truncated)
+        if self.clip_reward is not None:
+            reward = np.clip(reward, *self.clip_reward)
+        return reward.astype(np.float32)
 
     def _ended_games(self, idx: np.ndarray, info: dict) -> tuple[np.ndarray, np.ndarray]:
         """Of the envs idx that just finished an episode, those whose game ended, and raw returns.
@@ -313,16 +355,22 @@ class Env:
         return self.clock.frame >= self.max_frame
 
     def state_dict(self) -> dict[str, Any]:
-        """What a resume restores: the clock and the observation statistics (plain numbers)."""
+        """What a resume restores: the clock and the observation and reward statistics (plain
+        numbers)."""
         return {"clock": self.clock.state_dict(),
-                "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None}
+                "obs_norm": self.obs_norm.state_dict() if self.obs_norm is not None else None,
+                "reward_norm": self.reward_norm.state_dict() if self.reward_norm is not None else None}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
-        if (d["obs_norm"] is None) != (self.obs_norm is None):
-            raise LabError(f"env '{self.name}': normalize_state differs from the saved env state")
+        for key, keys in (("obs_norm", "normalize_obs / normalize_state"), ("reward_norm", "normalize_reward")):
+            # .get: checkpoints written before reward statistics existed have no reward_norm
+            if (d.get(key) is None) != (getattr(self, key) is None):
+                raise LabError(f"env '{self.name}': {keys} differs from the saved env state")
         self.clock.load_state_dict(d["clock"])
         if self.obs_norm is not None:
             self.obs_norm.load_state_dict(d["obs_norm"])
+        if self.reward_norm is not None:
+            self.reward_norm.load_state_dict(d["reward_norm"])
 
     def close(self) -> None:
         self.u_env.close()

@@ -1,7 +1,7 @@
 """Atari preprocessing (Mnih et al. 2015; book ch. 14.1) and frame stacking, as gymnasium wrappers.
 
 The chain `wrap_atari` builds, bottom (emulator) to top (agent):
-GameReturn → NoopReset → MaxAndSkip → EpisodicLife (training only) → FireReset → Resize84 →
+GameReturn → NoopReset → MaxAndSkip → EpisodicLife (training only) → FireReset → ResizeFrame →
 FrameStack. GameReturn sits at the bottom so that the score the lab reports is the full game's
 raw return across all lives, including rewards of frames the agent never sees (no-ops, FIRE).
 """
@@ -148,20 +148,22 @@ def sparse_area_weights(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(idx, n_in - 1), np.take_along_axis(padded, idx, axis=1)
 
 
-class Resize84(gym.ObservationWrapper):
-    """Grayscale frames area-resized to size×size uint8 (84×84: Mnih et al. 2015).
+class ResizeFrame(gym.ObservationWrapper):
+    """Grayscale frames area-resized to (height, width) uint8; `size` is (width, height) as the
+    book's env.image_downsize gives it, 84×84 by default (Mnih et al. 2015).
 
     A few weighted row and column gathers, not a matrix product: BLAS threads contend with the
     lab's sessions on a busy CPU (4 ms a frame, against 0.1 ms), and OpenCV is not a dependency.
     """
 
-    def __init__(self, env: gym.Env, size: int = 84):
+    def __init__(self, env: gym.Env, size: tuple[int, int] = (84, 84)):
         super().__init__(env)
         shape = env.observation_space.shape
         if len(shape) != 2:
-            raise ValueError(f"Resize84 needs grayscale (height, width) frames, got shape {shape}")
-        self._rows, self._cols = sparse_area_weights(shape[0], size), sparse_area_weights(shape[1], size)
-        self.observation_space = gym.spaces.Box(0, 255, (size, size), np.uint8)
+            raise ValueError(f"ResizeFrame needs grayscale (height, width) frames, got shape {shape}")
+        width, height = size
+        self._rows, self._cols = sparse_area_weights(shape[0], height), sparse_area_weights(shape[1], width)
+        self.observation_space = gym.spaces.Box(0, 255, (height, width), np.uint8)
 
     def observation(self, frame: np.ndarray) -> np.ndarray:
         (ri, rw), (ci, cw) = self._rows, self._cols
@@ -222,7 +224,7 @@ class FrameStack(gym.Wrapper):
 
 
 def wrap_atari(env: gym.Env, training: bool, frame_op: FrameOp, frame_op_len: int,
-               episodic_life: bool) -> gym.Env:
+               episodic_life: bool, size: tuple[int, int] = (84, 84)) -> gym.Env:
     """The book's Atari chain on a raw frameskip-1 grayscale ALE env (see the module docstring)."""
     env = NoopReset(GameReturn(env), noop_max=30)
     env = MaxAndSkip(env, skip=4)
@@ -231,4 +233,4 @@ def wrap_atari(env: gym.Env, training: bool, frame_op: FrameOp, frame_op_len: in
     meanings = env.unwrapped.get_action_meanings()
     if len(meanings) >= 3 and meanings[FIRE] == "FIRE":
         env = FireReset(env)
-    return FrameStack(Resize84(env), frame_op, frame_op_len)
+    return FrameStack(ResizeFrame(env, size), frame_op, frame_op_len)

@@ -25,6 +25,13 @@ class SpecError(LabError):
                              f"key '{key_path}'" if key_path else None) if p]
         super().__init__(f"{': '.join(where)}: {message}" if where else message)
 
+    def located(self, file: str, spec_name: str) -> SpecError:
+        """This error (its class and attributes kept), also naming the file and spec it is in."""
+        err = type(self).__new__(type(self))
+        err.__dict__.update(self.__dict__)
+        SpecError.__init__(err, self.detail, file, spec_name, self.key_path)
+        return err
+
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """' (did you mean 'x'?)' for the closest choice, or '' when none is close."""

@@ -1,12 +1,15 @@
-"""Old Gym env ids → current gymnasium ids, checked against gymnasium's registry."""
+"""Old Gym, Roboschool and pybullet env ids → current gymnasium ids, checked against gymnasium's
+registry; an unregistered id that cannot exist here gets its reason (spec/unsupported.py)."""
 
 from __future__ import annotations
 
 import functools
 import re
+from typing import Any
 
 from slm_lab.lib.error import SpecError, did_you_mean
 from slm_lab.lib.logger import get_logger
+from slm_lab.spec import unsupported
 
 logger = get_logger(__name__)
 
@@ -24,6 +27,12 @@ ENV_ID_MAP = {
 MUJOCO_ENVS = ("Ant", "HalfCheetah", "Hopper", "Humanoid", "HumanoidStandup", "InvertedDoublePendulum",
                "InvertedPendulum", "Pusher", "Reacher", "Swimmer", "Walker2d")
 _OLD_MUJOCO = re.compile(rf"({'|'.join(MUJOCO_ENVS)})-v[0-4]")
+# the book's Roboschool and pybullet tasks that gymnasium's MuJoCo v5 has (same robot, same goal;
+# models, rewards and returns differ, so the book's scores do not carry over)
+BULLET_TASKS = {"HalfCheetah": "HalfCheetah", "Hopper": "Hopper", "Walker2d": "Walker2d", "Walker2D": "Walker2d",
+                "Ant": "Ant", "Humanoid": "Humanoid", "InvertedPendulum": "InvertedPendulum",
+                "InvertedDoublePendulum": "InvertedDoublePendulum", "Reacher": "Reacher"}
+_BULLET = re.compile(rf"(?:Roboschool({'|'.join(BULLET_TASKS)})-v1|({'|'.join(BULLET_TASKS)})BulletEnv-v0)")
 
 
 @functools.cache
@@ -45,18 +54,34 @@ def is_entry_point(env_name: str) -> bool:
     return ":" in env_name
 
 
+def _current_id(env_id: str) -> str:
+    if mujoco := _OLD_MUJOCO.fullmatch(env_id):
+        return f"{mujoco.group(1)}-v5"
+    if bullet := _BULLET.fullmatch(env_id):
+        return f"{BULLET_TASKS[bullet.group(1) or bullet.group(2)]}-v5"
+    return ENV_ID_MAP.get(env_id, env_id)
+
+
 def map_env_id(env_id: str) -> str:
-    """The current gymnasium id for `env_id`; logs when it changes, SpecError when unregistered."""
+    """The current gymnasium id for `env_id`; logs when it changes. Unregistered: an
+    UnsupportedSpecError where the id cannot exist here, else a SpecError."""
     if is_entry_point(env_id):
         return env_id
-    mujoco = _OLD_MUJOCO.fullmatch(env_id)
-    new_id = f"{mujoco.group(1)}-v5" if mujoco else ENV_ID_MAP.get(env_id, env_id)
+    new_id = _current_id(env_id)
     registry = registered_env_ids()
     if new_id not in registry:
+        unsupported.check_env_id(env_id)
         raise SpecError(f"unknown env id '{env_id}'{did_you_mean(new_id, registry)}", key_path="env.name")
     if new_id != env_id:
         logger.info(f"env id {env_id} mapped to {new_id}")
     return new_id
+
+
+def check_env_supported(env: Any) -> None:
+    """UnsupportedSpecError for an env section whose id cannot exist here."""
+    name = env.get("name") if isinstance(env, dict) else None
+    if isinstance(name, str) and not is_entry_point(name) and _current_id(name) not in registered_env_ids():
+        unsupported.check_env_id(name)
 
 
 def map_spec_env_ids(spec: dict) -> dict:

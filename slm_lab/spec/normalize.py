@@ -9,6 +9,8 @@ import copy
 from typing import Any
 
 from slm_lab.lib.error import SpecError, did_you_mean
+from slm_lab.spec import unsupported
+from slm_lab.spec.env_ids import check_env_supported
 
 SEARCH_TYPES = ("grid_search", "choice", "uniform", "loguniform", "quniform", "randint",
                 "qrandint", "normal", "randn")
@@ -21,10 +23,7 @@ def _single(value: Any, section: str) -> Any:
     """The one dict of a book-style list section; more than one is multi-agent/multi-env."""
     if not isinstance(value, list):
         return value
-    if len(value) != 1:
-        kind = "multi-agent" if section == "agent" else "multi-env"
-        raise SpecError(f"expected a list of exactly one {section}, got {len(value)}: "
-                        f"{kind} specs are not supported", key_path=section)
+    unsupported.check_section_count(section, len(value))
     return value[0]
 
 
@@ -37,9 +36,7 @@ def _check_body(body: Any) -> None:
         if key not in ("product", "num"):
             raise SpecError(f"unknown key '{key}'{did_you_mean(key, ('product', 'num'))}",
                             key_path=f"body.{key}")
-    if body.get("num", 1) != 1:
-        raise SpecError(f"expected 1, got {body['num']!r}: multi-body specs are not supported",
-                        key_path="body.num")
+    unsupported.check_body_num(body.get("num", 1))
 
 
 def flatten_search(search: Any, prefix: str = "") -> dict[str, Any]:
@@ -89,15 +86,33 @@ def check_search(search: dict[str, Any]) -> None:
         _check_search_value(key, kind, value)
 
 
+def _num_gpus(spec: dict) -> None:
+    """The book's meta.num_gpus: GPUs per session that a search trial asks for when its net uses
+    one, as meta.search_resources (which the search caps to the machine's, as the book did)."""
+    meta = spec.get("meta")
+    if not isinstance(meta, dict) or "num_gpus" not in meta:
+        return
+    num_gpus = meta.pop("num_gpus")
+    net = (spec.get("agent") or {}).get("net")
+    uses_gpu = isinstance(net, dict) and bool(net.get("gpu"))
+    if uses_gpu and not meta.get("search_resources") and isinstance(num_gpus, (int, float)):
+        sessions = meta.get("max_session", 1)
+        meta["search_resources"] = {"cpu": sessions, "gpu": (num_gpus or 1) * sessions}
+
+
 def normalize_spec(raw_spec: dict, spec_name: str) -> dict:
     """The canonical dict of a (templated) raw spec of either generation."""
     spec = copy.deepcopy(raw_spec)
     spec.pop("spec_params", None)
-    if "body" in spec:
-        _check_body(spec.pop("body"))
     for section in ("agent", "env"):
         if section in spec:
             spec[section] = _single(spec[section], section)
+    if "body" in spec:
+        _check_body(spec.pop("body"))
+    # what cannot run here is told first: fixing the spec's other problems would not make it run
+    unsupported.check_components(spec.get("agent"))
+    check_env_supported(spec.get("env"))
+    _num_gpus(spec)
     search = flatten_search(spec.pop("search", None) or {})
     check_search(search)
     return {"name": spec_name, **spec, "search": search}

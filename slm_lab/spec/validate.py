@@ -107,6 +107,13 @@ class Spec(SpecModel):
             self.env.frame_op, self.env.frame_op_len = "stack", seq_len
         return self
 
+    @model_validator(mode="after")
+    def _return_discount(self) -> Spec:
+        """env.normalize_reward discounts returns with the algorithm's gamma (v5; else 0.99)."""
+        gamma = getattr(self.agent.algorithm, "gamma", None)
+        self.env._gamma = 0.99 if gamma is None else float(gamma)
+        return self
+
 
 # ---- pydantic errors → key path and a plain message ----
 
@@ -290,7 +297,7 @@ def _spec_context(file: str, spec_name: str) -> Iterator[None]:
     except SpecError as e:
         if e.file:
             raise
-        raise SpecError(e.detail, file=file, spec_name=spec_name, key_path=e.key_path) from None
+        raise e.located(file, spec_name) from None
 
 
 def _read_raw(spec_file: str | Path, spec_name: str) -> tuple[str, dict]:
@@ -306,11 +313,24 @@ def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None
     that key of the canonical spec, in either generation's file.
     """
     file, raw = _read_raw(spec_file, spec_name)
+    return spec_from_raw(raw, file, spec_name, sets)
+
+
+def canonical_from_raw(raw: dict, file: str, spec_name: str, sets: dict[str, str] | None = None) -> dict:
+    """load_spec's steps before validation: template, normalise, override, map the env id (where
+    a spec that cannot run here stops, spec/unsupported.py)."""
     variables, overrides = split_sets(sets)
     with _spec_context(file, spec_name):
         canonical = normalize_spec(fill_templates(raw, variables), spec_name)
         canonical = map_spec_env_ids(apply_overrides(canonical, overrides))
-        canonical["spec_file"] = file
+    canonical["spec_file"] = file
+    return canonical
+
+
+def spec_from_raw(raw: dict, file: str, spec_name: str, sets: dict[str, str] | None = None) -> Spec:
+    """load_spec for a spec already read from `file` (e.g. every spec of one file, read once)."""
+    canonical = canonical_from_raw(raw, file, spec_name, sets)
+    with _spec_context(file, spec_name):
         return load_spec_dict(canonical)
 
 

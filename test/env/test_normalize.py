@@ -1,11 +1,12 @@
-"""RunningNorm of slm_lab/env/normalize.py: the parallel mean/variance update, normalize, clip, frozen, state_dict."""
+"""RunningNorm and ReturnNorm of slm_lab/env/normalize.py: running mean/variance, normalize, clip, frozen,
+state_dict; the discounted-return scale of normalize_reward."""
 
 import json
 
 import numpy as np
 import pytest
 
-from slm_lab.env.normalize import RunningNorm
+from slm_lab.env.normalize import ReturnNorm, RunningNorm
 
 
 def test_prior_is_mean_0_var_1_count_1e_4():
@@ -155,3 +156,74 @@ def test_load_state_dict_sets_scale_and_keeps_shape():
     np.testing.assert_allclose(norm.normalize(np.array([[2.0, 2.0]], np.float32)), [[2.0, 1.0]], rtol=1e-6)
     with pytest.raises(ValueError):  # statistics of another shape are refused, not broadcast
         norm.load_state_dict({"mean": [1.0, 2.0, 3.0], "var": [1.0, 1.0, 1.0], "count": 3.0})
+
+
+def test_running_norm_clip_none_leaves_values_unclipped():
+    norm = RunningNorm((1,), clip=None)
+    norm.load_state_dict({"mean": [2.0], "var": [4.0], "count": 10.0})
+    # (100 - 2) / 2 = 49: no ±10 bound (env.clip_obs: null)
+    np.testing.assert_allclose(norm.normalize(np.array([[100.0]], np.float32)), [[49.0]], rtol=1e-6)
+
+
+def test_return_norm_discounted_returns_hand_computed():
+    norm = ReturnNorm(num_envs=2, gamma=0.5)
+    f, t = np.array([False, False]), np.array([True, False])
+    norm(np.array([1.0, 2.0]), f, f)
+    # G = [1, 2]
+    np.testing.assert_array_equal(norm.returns, [1.0, 2.0])
+    norm(np.array([1.0, 2.0]), t, f)
+    # G = [0.5·1·(1 − 1) + 1, 0.5·2 + 2] = [1, 3]; env 0 terminated: its G restarts from 0
+    np.testing.assert_array_equal(norm.returns, [0.0, 3.0])
+    out = norm(np.array([4.0, 0.0]), f, np.array([False, True]))
+    # G = [4, 0.5·3 + 0] = [4, 1.5] (truncation does not cut the discount, it only ends the episode)
+    np.testing.assert_array_equal(norm.returns, [4.0, 0.0])
+    # statistics of every G seen: 1, 2, 1, 3, 4, 1.5 → mean 12.5 / 6, population var 33.25 / 6 − (12.5 / 6)²
+    # = 1.2013889 (the 1e-4 prior count moves it ~1e-4); rewards are divided by its sqrt, mean kept
+    var = 33.25 / 6 - (12.5 / 6) ** 2
+    assert norm.stats.var == pytest.approx(var, rel=1e-3)
+    np.testing.assert_allclose(out, [4.0 / np.sqrt(var), 0.0], rtol=1e-3)
+
+
+def test_return_norm_matches_gymnasium_normalize_reward():
+    """v5's normalize_reward is gymnasium's vector NormalizeReward (same-step autoreset)."""
+    from gymnasium.vector import AutoresetMode, VectorEnv
+    from gymnasium.wrappers.vector import NormalizeReward
+
+    rng = np.random.default_rng(0)
+    script = [(rng.normal(size=3), rng.random(3) < 0.1, rng.random(3) < 0.05) for _ in range(200)]
+
+    class Scripted(VectorEnv):
+        metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+        def __init__(self):
+            self.num_envs, self.t = 3, 0
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros((3, 1)), {}
+
+        def step(self, actions):
+            reward, terminated, truncated = script[self.t]
+            self.t += 1
+            return np.zeros((3, 1)), reward, terminated, truncated, {}
+
+    reference = NormalizeReward(Scripted(), gamma=0.9)
+    reference.reset()
+    ours = ReturnNorm(num_envs=3, gamma=0.9)
+    for reward, terminated, truncated in script:
+        expected = reference.step(None)[1]
+        np.testing.assert_allclose(ours(reward, terminated, truncated), expected, rtol=1e-5)
+
+
+def test_return_norm_frozen_and_state_dict():
+    norm = ReturnNorm(num_envs=1, gamma=0.9)
+    norm(np.array([3.0]), np.array([False]), np.array([False]))
+    state = json.loads(json.dumps(norm.state_dict()))
+    norm.frozen = True  # an eval env: statistics and returns stay
+    out = norm(np.array([3.0]), np.array([False]), np.array([False]))
+    assert norm.stats.count == pytest.approx(1.0001) and norm.returns[0] == 3.0
+    np.testing.assert_allclose(out, 3.0 / np.sqrt(norm.stats.var + 1e-8))
+    fresh = ReturnNorm(num_envs=1, gamma=0.9)
+    fresh.load_state_dict(state)
+    assert fresh.stats.var == norm.stats.var and fresh.stats.count == norm.stats.count
+    norm.reset()
+    assert norm.returns[0] == 0.0

@@ -107,8 +107,8 @@ def test_game_return_spans_lives_below_episodic_life():
     assert ends == 3 and game_returns == [None, None, 15.0] and seen == 13.0
 
 
-def test_resize84_area_averages():
-    env = wrappers.Resize84(FakeGame(), size=2)
+def test_resize_frame_area_averages():
+    env = wrappers.ResizeFrame(FakeGame(), size=(2, 2))
     frame = np.zeros((H, W), np.uint8)
     frame[:3, :2] = 200  # the top-left quarter of the screen
     out = env.observation(frame)
@@ -169,12 +169,13 @@ def test_frame_stack_vectors_stack_and_concat():
     np.testing.assert_array_equal(obs, [0, 0, 1, 1])
 
 
-def _fake_atari_env(monkeypatch, training: bool) -> Env:
+def _fake_atari_env(monkeypatch, training: bool, **kw) -> Env:
     """The fake game behind an id that is_atari accepts: Env builds base.py's whole Atari chain."""
     if "SlmFakeAtari-v0" not in gym.registry:
         gym.register("SlmFakeAtari-v0", entry_point=FakeGame, kwargs={"lives": 3, "life_len": 100})
     monkeypatch.setattr(wrappers, "is_atari", lambda name: name == "SlmFakeAtari-v0")
-    return make_env(EnvSpec(name="SlmFakeAtari-v0", num_envs=2, max_frame=10_000), seed=0, training=training)
+    return make_env(EnvSpec(name="SlmFakeAtari-v0", num_envs=2, max_frame=10_000, **kw), seed=0,
+                    training=training)
 
 
 @pytest.mark.parametrize("training", [True, False])

@@ -5,6 +5,7 @@ import pytest
 from slm_lab.experiment import random_baseline
 from slm_lab.spec.env_ids import map_env_id
 from slm_lab.spec.loader import read_spec_file
+from slm_lab.spec.unsupported import UnsupportedSpecError
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "specs"
 
@@ -17,6 +18,7 @@ def test_compute_is_seeded_and_plausible():
 
 
 def test_table_covers_every_env_of_the_original_specs():
+    """Every env the original's specs name that can exist here (spec/unsupported.py) has a row."""
     if not SHARED.exists():
         pytest.skip("../shared/specs is absent")
     env_ids = set()
@@ -28,8 +30,16 @@ def test_table_covers_every_env_of_the_original_specs():
             env_ids |= {e["name"] for e in envs} | set((spec.get("spec_params") or {}).get("env", []))
     env_ids.discard("${env}")
     table = random_baseline._table()
-    missing = sorted(e for e in map(map_env_id, env_ids) if e not in table)
+    missing = sorted({e for e in map(_current_id, env_ids) if e is not None and e not in table})
     assert not missing, f"run `slm-lab random-baseline {' '.join(missing)}`"
+
+
+def _current_id(env_id: str) -> str | None:
+    """The gymnasium id of a spec's env, None where it cannot exist here."""
+    try:
+        return map_env_id(env_id)
+    except UnsupportedSpecError:
+        return None
 
 
 def test_missing_env_is_measured_not_invented(monkeypatch):

@@ -8,6 +8,7 @@ import pytest
 
 from slm_lab.lib.error import SpecError
 from slm_lab.spec.env_ids import map_env_id, map_spec_env_ids, registered_env_ids
+from slm_lab.spec.unsupported import UnsupportedSpecError
 
 
 @pytest.mark.parametrize("old, new", [
@@ -23,6 +24,39 @@ from slm_lab.spec.env_ids import map_env_id, map_spec_env_ids, registered_env_id
 ])
 def test_map_env_id(old, new):
     assert map_env_id(old) == new
+
+
+@pytest.mark.parametrize("old, new", [
+    ("RoboschoolAnt-v1", "Ant-v5"), ("RoboschoolHalfCheetah-v1", "HalfCheetah-v5"),
+    ("RoboschoolHopper-v1", "Hopper-v5"), ("RoboschoolWalker2d-v1", "Walker2d-v5"),
+    ("RoboschoolHumanoid-v1", "Humanoid-v5"), ("RoboschoolInvertedPendulum-v1", "InvertedPendulum-v5"),
+    ("RoboschoolInvertedDoublePendulum-v1", "InvertedDoublePendulum-v5"), ("RoboschoolReacher-v1", "Reacher-v5"),
+    ("HalfCheetahBulletEnv-v0", "HalfCheetah-v5"), ("Walker2DBulletEnv-v0", "Walker2d-v5"),
+    ("AntBulletEnv-v0", "Ant-v5"),
+])
+def test_roboschool_and_pybullet_map_to_mujoco_v5(old, new):
+    assert map_env_id(old) == new
+
+
+@pytest.mark.parametrize("env_id, reason", [
+    ("RoboschoolHumanoidFlagrun-v1", "no_gymnasium_equivalent"),
+    ("RoboschoolHumanoidFlagrunHarder-v1", "no_gymnasium_equivalent"),
+    ("RoboschoolAtlasForwardWalk-v1", "no_gymnasium_equivalent"),
+    ("RoboschoolInvertedPendulumSwingup-v1", "no_gymnasium_equivalent"),
+    ("MinitaurBulletEnv-v0", "no_gymnasium_equivalent"),
+    ("Unity3DBall-v0", "unity"), ("UnityCrawlerDynamic-v0", "unity"), ("gridworld", "old_unity_name"),
+    ("2DBall", "old_unity_name"), ("vizdoom-v0", "vizdoom"), ("playground/CartpoleBalance", "playground"),
+])
+def test_ids_that_cannot_exist_here_say_why(env_id, reason):
+    with pytest.raises(UnsupportedSpecError, match=f"cannot run here \\({reason}\\): env '{env_id}': ") as info:
+        map_env_id(env_id)
+    assert info.value.reason == reason and info.value.key_path == "env.name"
+
+
+def test_unknown_id_is_not_called_unsupported():
+    with pytest.raises(SpecError) as info:
+        map_env_id("Roboshool-v1")
+    assert not isinstance(info.value, UnsupportedSpecError)
 
 
 def test_all_targets_are_registered():

@@ -6,6 +6,7 @@ import pytest
 
 from slm_lab.lib.error import SpecError
 from slm_lab.spec.normalize import flatten_search, normalize_spec
+from slm_lab.spec.unsupported import UnsupportedSpecError
 
 AGENT = {"name": "Reinforce", "algorithm": {"name": "Reinforce", "gamma": 0.99},
          "memory": {"name": "OnPolicyReplay"},
@@ -61,16 +62,31 @@ def test_search_key_without_suffix_is_error():
 
 
 @pytest.mark.parametrize("section", ["agent", "env"])
-def test_multi_agent_or_env_is_error(section):
+def test_multi_agent_or_env_cannot_run_here(section):
     spec = v4_spec(**{section: [v4_spec()[section][0]] * 2})
-    with pytest.raises(SpecError, match=f"multi-{section} specs are not supported"):
+    with pytest.raises(UnsupportedSpecError, match=f"cannot run here \\(multi_{section}\\): 2 {section}s") as info:
         normalize_spec(spec, "s")
+    assert info.value.reason == f"multi_{section}" and info.value.key_path == section
 
 
-def test_body_num_above_one_is_error():
-    with pytest.raises(SpecError, match="multi-body") as info:
+def test_body_num_above_one_cannot_run_here():
+    with pytest.raises(UnsupportedSpecError, match="multi_body") as info:
         normalize_spec(v4_spec(body={"product": "outer", "num": 2}), "s")
     assert info.value.key_path == "body.num"
+
+
+def test_agent_list_is_checked_before_body():
+    spec = v4_spec(agent=[v4_spec()["agent"][0]] * 2, body={"product": "outer", "num": 2})
+    with pytest.raises(UnsupportedSpecError) as info:
+        normalize_spec(spec, "s")
+    assert info.value.reason == "multi_agent"
+
+
+def test_class_the_original_never_had_cannot_run_here():
+    spec = v5_spec(agent={**AGENT, "algorithm": {"name": "HydraDQN"}})
+    with pytest.raises(UnsupportedSpecError) as info:
+        normalize_spec(spec, "s")
+    assert (info.value.reason, info.value.key_path) == ("not_in_original", "agent.algorithm.name")
 
 
 def test_body_unknown_key_is_error():
@@ -100,3 +116,12 @@ def test_all_search_types_accepted():
               "env.max_frame__qrandint": [1, 9, 2], "agent.algorithm.gamma__normal": [0.9, 0.01],
               "agent.algorithm.gamma__randn": []}
     assert normalize_spec(v5_spec(search=search), "s")["search"] == search
+
+
+def test_book_num_gpus_is_what_a_search_trial_asks_for():
+    # the book asked Ray for num_gpus per session when the net used a GPU (capped to the machine's)
+    net = {**AGENT["net"], "gpu": True}
+    spec = normalize_spec(v4_spec(agent=[{**AGENT, "net": net}], meta={**META, "max_session": 4, "num_gpus": 1}), "s")
+    assert spec["meta"]["search_resources"] == {"cpu": 4, "gpu": 4} and "num_gpus" not in spec["meta"]
+    spec = normalize_spec(v4_spec(meta={**META, "num_gpus": 1}), "s")  # a CPU net asks for none
+    assert "search_resources" not in spec["meta"] and "num_gpus" not in spec["meta"]

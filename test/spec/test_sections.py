@@ -28,7 +28,8 @@ def test_env_spec_needs_name_and_max_frame():
 @pytest.mark.parametrize("key, value", [
     ("num_envs", 0), ("max_t", 0), ("max_frame", 0), ("frame_op_len", 0),
     ("repeat_action_probability", 1.5), ("repeat_action_probability", -0.1),
-    ("frame_op", "tile"), ("reward_scale", "clip"),
+    ("frame_op", "tile"), ("reward_scale", "clip"), ("clip_obs", 0), ("clip_reward", 0.0),
+    ("clip_reward", [1.0, -1.0]), ("image_downsize", [84]), ("image_downsize", [0, 84]), ("max_frame", "1.5"),
 ])
 def test_env_spec_rejects_out_of_range_values_at_the_key(key, value):
     with pytest.raises(ValidationError) as info:
@@ -39,6 +40,21 @@ def test_env_spec_rejects_out_of_range_values_at_the_key(key, value):
 @pytest.mark.parametrize("reward_scale", [0.01, "sign", None])
 def test_env_reward_scale_is_a_number_sign_or_null(reward_scale):
     assert EnvSpec(name="x", max_frame=1, reward_scale=reward_scale).reward_scale == reward_scale
+
+
+def test_env_v5_normalization_keys_and_clip_defaults():
+    env = EnvSpec(name="x", max_frame=1)
+    # "auto": v5's ±10 for what is normalised (resolved by the Env), nothing otherwise
+    assert (env.normalize_obs, env.clip_obs, env.normalize_reward, env.clip_reward) == (False, "auto", False, "auto")
+    assert EnvSpec(name="x", max_frame=1, clip_obs=None).clip_obs is None  # never clip
+    assert EnvSpec(name="x", max_frame=1, clip_reward=[-1, 2]).clip_reward == (-1.0, 2.0)
+    assert EnvSpec(name="x", max_frame=1, clip_obs=5).clip_obs == 5.0
+
+
+@pytest.mark.parametrize("text, frames", [("1e7", 10_000_000), ("3e6", 3_000_000), ("1.5e3", 1500), ("500", 500)])
+def test_max_frame_numeric_strings(text, frames):
+    # PyYAML reads `max_frame: 1e7` as the string '1e7' (YAML 1.2 reads a number)
+    assert EnvSpec(name="x", max_frame=text).max_frame == frames
 
 
 def test_env_assignment_is_validated():

@@ -1,53 +1,65 @@
-"""Every spec of the original lab's files (../shared/specs) loads, or names a class not built yet."""
+"""Every run of every spec of the original lab's libraries (../shared/specs) loads here, or stops
+as cannot-run-here with one of the closed set of reasons; docs/UNSUPPORTED.md lists those runs.
+
+Nothing else is allowed: a spec that fails any other way is a bug of this lab (a key it does not
+know yet, a wrong type), so this test fails until every such key is built.
+"""
 
 from __future__ import annotations
 
-import re
+import functools
 from pathlib import Path
 
 import pytest
 
-from slm_lab.lib.error import SpecError
-from slm_lab.spec import load_spec, load_spec_dict, spec_to_dict
+from slm_lab.spec import load_spec_dict, spec_to_dict
 from slm_lab.spec.loader import read_spec_file
+from slm_lab.spec.survey import GENERATIONS, render_page, run_sets, unsupported_runs
+from slm_lab.spec.unsupported import REASONS, UnsupportedSpecError
+from slm_lab.spec.validate import spec_from_raw
 
-SHARED_SPECS = Path(__file__).parents[2].parent / "shared" / "specs"
-
-
-def _cases() -> list:
-    files = sorted(p for gen in ("book", "v5") for p in (SHARED_SPECS / gen).rglob("*")
-                   if p.suffix in (".json", ".yaml") and not p.name.startswith("_"))
-    return [pytest.param(path, name, id=f"{path.relative_to(SHARED_SPECS)}::{name}")
-            for path in files for name in read_spec_file(path)]
+ROOT = Path(__file__).parents[2]
+SHARED_SPECS = ROOT.parent / "shared" / "specs"
+PAGE = ROOT / "docs" / "UNSUPPORTED.md"
 
 
-CASES = _cases() if SHARED_SPECS.is_dir() else []
+def _files() -> list[Path]:
+    return sorted(p for gen in GENERATIONS for p in (SHARED_SPECS / gen).rglob("*")
+                  if p.suffix in (".json", ".yaml") and not p.name.startswith("_"))
 
 
-def _sets(raw: dict) -> dict[str, str]:
-    """A sensible `${env}`: the first spec_params value, else CartPole-v1."""
-    params = raw.get("spec_params") or {}
-    return {"env": str(params["env"][0]) if params.get("env") else "CartPole-v1"}
+@functools.cache
+def _specs(path: Path) -> dict[str, dict]:
+    return read_spec_file(path)
 
 
+CASES = ([pytest.param(path, name, id=f"{path.relative_to(SHARED_SPECS)}::{name}")
+          for path in _files() for name in _specs(path)] if SHARED_SPECS.is_dir() else [])
+needs_library = pytest.mark.skipif(not SHARED_SPECS.is_dir(), reason=f"{SHARED_SPECS} not present")
+
+
+@needs_library
 def test_shared_specs_exist():
-    if not SHARED_SPECS.is_dir():
-        pytest.skip(f"{SHARED_SPECS} not present")
-    assert CASES
+    assert len(CASES) > 600
 
 
-@pytest.mark.usefixtures("permissive_registries")
 @pytest.mark.parametrize("path, name", CASES)
-def test_shared_spec_loads(path: Path, name: str):
-    raw = read_spec_file(path)[name]
-    try:
-        spec = load_spec(str(path), name, _sets(raw))
-    except SpecError as e:
-        assert "is not implemented yet" in str(e), str(e)
-        # keys of an implemented component may belong to one not built yet (SIL's memory keys),
-        # but env, meta and search problems are schema bugs
-        paths = re.findall(r"key '([^']+)': ", str(e))
-        assert all(p.startswith("agent.") for p in paths), str(e)
-    else:
-        assert spec.name == name and spec.spec_file == str(path.resolve())
-        assert load_spec_dict(spec_to_dict(spec)) == spec
+def test_shared_spec_loads_or_cannot_run_here(path: Path, name: str):
+    """Each run (one per spec_params env) loads and round-trips, or stops with a listed reason."""
+    raw = _specs(path)[name]
+    for sets in run_sets(raw):
+        try:
+            spec = spec_from_raw(raw, str(path), name, sets)
+        except UnsupportedSpecError as err:
+            assert err.reason in REASONS and "\n" not in str(err)
+            assert str(err).startswith(f"{path}: spec '{name}': key '{err.key_path}': cannot run here")
+        else:
+            assert spec.name == name and spec.spec_file == str(path)
+            assert load_spec_dict(spec_to_dict(spec)) == spec
+
+
+@needs_library
+def test_unsupported_page_is_current():
+    """docs/UNSUPPORTED.md is what scripts/list_unsupported.py writes from the libraries today."""
+    assert PAGE.read_text() == render_page(unsupported_runs(SHARED_SPECS)), (
+        "run `python scripts/list_unsupported.py ../shared/specs > docs/UNSUPPORTED.md`")
