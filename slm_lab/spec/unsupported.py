@@ -45,8 +45,8 @@ REASONS = {
         "the lab runs each agent in one env (of num_envs copies)",
         "one spec per env; a book spec_params env list runs a spec once per env"),
     "multi_body": Reason(
-        "the book's body section here only describes one agent in one env (num 1)",
-        "num_envs copies of one env, or one spec per agent"),
+        "the book's body num pairs several agent bodies with envs; the lab runs one (num 1)",
+        "env.num_envs copies of one env, or one spec per agent"),
     "not_in_original": Reason(
         "the original lab (book or v5) has no such class, so its own spec could not run there either",
         "the class it grew out of (DQN for HydraDQN)"),
