@@ -10,6 +10,11 @@ Per trial, over sessions j: the session means, plus
 A Hogwild trial (meta.distributed) has one global agent: its metrics are those of the
 workers' merged curve (global_agent_df); consistency is still over the workers.
 
+Beside each mean over sessions, a trial carries the interquartile mean over its sessions
+(`{metric}_iqm`) and a 95% bootstrap interval of that IQM (`{metric}_ci_low`, `_ci_high`;
+slm_lab/experiment/stats.py). The means stay the original's figures, so tables built from them
+stay comparable; the interval says how far four seeds can be trusted.
+
 Formulas follow the original SLM Lab (kengz/SLM-Lab, slm_lab/experiment/analysis.py).
 Undefined values (a zero denominator, too few checkpoints) are nan, never an exception or inf.
 Graphs live in slm_lab/lib/plot.py and are re-exported here.
@@ -23,12 +28,14 @@ import numpy as np
 import pandas as pd
 
 from slm_lab.agent.metrics import COLUMNS, MA_WINDOW
+from slm_lab.experiment import stats
 from slm_lab.lib.plot import plot_multi_trial, plot_session, plot_trial
 
 __all__ = [
-    "COLUMNS", "SESSION_METRICS", "TRIAL_METRICS",
+    "COLUMNS", "SESSION_METRICS", "TRIAL_METRICS", "INTERVAL_METRICS",
     "calc_strength", "calc_efficiency", "calc_stability", "calc_consistency",
-    "calc_session_metrics", "calc_trial_metrics", "global_agent_df", "calc_global_trial_metrics",
+    "calc_session_metrics", "calc_trial_metrics", "calc_intervals", "global_agent_df",
+    "calc_global_trial_metrics", "metric_notes", "format_summary",
     "plot_session", "plot_trial", "plot_multi_trial",
 ]
 
@@ -37,6 +44,7 @@ SESSION_METRICS = [
     "sample_efficiency", "training_efficiency", "stability",
 ]
 TRIAL_METRICS = [*SESSION_METRICS, "consistency", "num_sessions"]
+INTERVAL_METRICS = SESSION_METRICS[1:]  # all but frame, which every finished session shares
 
 
 def _ratio(num: float, den: float) -> float:
@@ -153,7 +161,18 @@ def calc_trial_metrics(session_metrics: list[dict], session_dfs: list[pd.DataFra
         **{key: float(means[key]) for key in SESSION_METRICS},
         "consistency": calc_consistency(strength_series),
         "num_sessions": len(session_metrics),
+        **calc_intervals(session_metrics),
     }
+
+
+def calc_intervals(session_metrics: list[dict]) -> dict[str, float]:
+    """`{m}_iqm`, `{m}_ci_low`, `{m}_ci_high` for each of INTERVAL_METRICS over the sessions:
+    the interquartile mean and its 95% bootstrap interval (nan bounds with one session)."""
+    out = {}
+    for key in INTERVAL_METRICS:
+        value, low, high = stats.iqm_interval([m[key] for m in session_metrics])
+        out.update({f"{key}_iqm": value, f"{key}_ci_low": low, f"{key}_ci_high": high})
+    return out
 
 
 # columns that add up over Hogwild workers: each counts what one worker did for the global agent
@@ -188,3 +207,46 @@ def calc_global_trial_metrics(global_df: pd.DataFrame, worker_dfs: Sequence[pd.D
     worker_strengths = [calc_strength(_returns_rows(df)["total_reward"], random_return) for df in worker_dfs]
     return {**calc_session_metrics(global_df, random_return),
             "consistency": calc_consistency(worker_strengths), "num_sessions": len(worker_dfs)}
+
+
+def metric_notes(metrics: dict) -> dict[str, str]:
+    """Why a trial metric says less than its number suggests, by metric name.
+
+    consistency is undefined with one session (it measures the spread across sessions); a
+    stability of 1 from a run that never beat the random baseline, or whose return never moved,
+    only says that there was no drop, not that anything learned was kept.
+    """
+    notes = {}
+    if metrics.get("num_sessions", 0) < 2:
+        notes["consistency"] = "undefined with one session: it is the spread of strength across sessions"
+    strength, max_strength = metrics.get("strength", np.nan), metrics.get("max_strength", np.nan)
+    if strength <= 0:
+        notes["stability"] = "the return stayed at or below the random baseline: no gain to keep"
+    elif np.isclose(max_strength, strength):
+        notes["stability"] = "the return never changed: a flat curve has no drop to measure"
+    return notes
+
+
+def _num(x: float) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.4g}" if abs(x) < 1e4 else f"{x:.0f}"
+
+
+def format_summary(metrics: dict, keys: Sequence[str]) -> list[str]:
+    """A trial's summary: the means over sessions on the first line (a metric with a note in
+    `metric_notes` is marked `*`, consistency `–` where undefined), then the IQM and 95%
+    interval of each key where the trial has them, then the notes."""
+    notes = metric_notes(metrics)
+    keys = [k for k in keys if k in metrics]
+
+    def point(key: str) -> str:
+        value = "–" if key == "consistency" and key in notes else _num(metrics[key])
+        return f"{key} {value}{'*' if key in notes else ''}"
+
+    lines = [", ".join(point(k) for k in keys)]
+    ranged = [k for k in keys if np.isfinite(metrics.get(f"{k}_ci_low", np.nan))]
+    if ranged:
+        lines.append(f"IQM over {metrics['num_sessions']} sessions [95% bootstrap CI]: " + ", ".join(
+            f"{k} {_num(metrics[f'{k}_iqm'])} [{_num(metrics[f'{k}_ci_low'])}, {_num(metrics[f'{k}_ci_high'])}]"
+            for k in ranged))
+    lines += [f"* {key}: {notes[key]}" for key in keys if key in notes]
+    return lines

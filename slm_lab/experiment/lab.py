@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from slm_lab.experiment.analysis import format_summary
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger
@@ -128,8 +129,8 @@ def dev_spec(spec: Spec) -> Spec:
 
 
 def _report(spec: Spec, run_dir: RunDir, metrics: dict) -> None:
-    keys = ("final_return", "total_reward_ma", "strength", "stability", "consistency")
-    summary = ", ".join(f"{k} {metrics[k]:.3f}" for k in keys if k in metrics)
-    print(f"\n{spec.name} done: {summary}\n"
+    headline, *details = format_summary(
+        metrics, ("final_return", "total_reward_ma", "strength", "stability", "consistency"))
+    print(f"\n{spec.name} done: {headline}\n" + "".join(f"  {line}\n" for line in details) +
           f"  metrics: {run_dir.root / RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")

@@ -108,8 +108,9 @@ def test_trial_metrics_two_sessions():
     # session B: strengths [3,3,4,6]: mean 4, final 6, efficiency (3/100+3/200+4/300+6/400)/16
     # = (11/150)/16, stability 1 (never drops), final return 5, total_reward_ma mean(2,2,3,5) = 3
     t = calc_trial_metrics(sessions, dfs)
-    assert list(t) == analysis.TRIAL_METRICS
-    assert t == pytest.approx({
+    assert list(t)[:len(analysis.TRIAL_METRICS)] == analysis.TRIAL_METRICS
+    means = {k: t[k] for k in analysis.TRIAL_METRICS}
+    assert means == pytest.approx({
         "frame": 400, "total_reward_ma": (1.5 + 3) / 2, "final_return": (3 + 5) / 2,
         "strength": (2.5 + 4) / 2, "max_strength": (4 + 6) / 2, "final_strength": (4 + 6) / 2,
         "sample_efficiency": (1 / 240 + 11 / 150 / 16) / 2,
@@ -118,6 +119,50 @@ def test_trial_metrics_two_sessions():
         "consistency": 1 - 6 * math.sqrt(2) / 13,
         "num_sessions": 2,
     })
+    # two sessions a, b: the IQM drops nothing (floor(2/4) = 0), so it is the mean; a resample
+    # is (a, a), (a, b) or (b, b), each with chance ≥ 1/4, so the 95% interval is [min, max]
+    for key in analysis.INTERVAL_METRICS:
+        a, b = sessions[0][key], sessions[1][key]
+        assert (t[f"{key}_iqm"], t[f"{key}_ci_low"], t[f"{key}_ci_high"]) == pytest.approx(
+            ((a + b) / 2, min(a, b), max(a, b))), key
+
+
+def test_trial_interval_with_four_sessions():
+    # strengths of four flat sessions 1, 2, 3, 10: mean 4, IQM (2 + 3) / 2 = 2.5, the outlier
+    # session dropped; the interval spans it
+    dfs = [make_eval_df([x + RANDOM_RETURN] * 4) for x in (1.0, 2.0, 3.0, 10.0)]
+    t = calc_trial_metrics([calc_session_metrics(df, RANDOM_RETURN) for df in dfs], dfs)
+    assert (t["strength"], t["strength_iqm"]) == pytest.approx((4.0, 2.5))
+    assert t["strength_ci_low"] < 2.5 < t["strength_ci_high"]
+    assert (t["strength_ci_low"], t["strength_ci_high"]) == (1.0, 10.0)
+
+
+def test_one_session_has_no_interval_and_notes_say_why():
+    df = make_eval_df([-2.0, -2.0, -2.0])  # flat below the random baseline (-1)
+    t = calc_trial_metrics([calc_session_metrics(df, RANDOM_RETURN)], [df])
+    assert t["strength_iqm"] == t["strength"] == -1.0
+    assert math.isnan(t["strength_ci_low"]) and math.isnan(t["strength_ci_high"])
+    assert t["stability"] == 1.0  # no drop: the number alone would read as perfectly stable
+    notes = analysis.metric_notes(t)
+    assert set(notes) == {"consistency", "stability"} and "one session" in notes["consistency"]
+    headline, *rest = analysis.format_summary(t, ["strength", "stability", "consistency"])
+    assert headline == "strength -1, stability 1*, consistency –*"
+    assert rest == [f"* stability: {notes['stability']}", f"* consistency: {notes['consistency']}"]
+
+
+def test_summary_of_a_learning_trial_shows_intervals_and_no_notes():
+    dfs = [make_eval_df([0.0, 2.0, 1.0, 3.0]), make_eval_df([2.0, 2.0, 3.0, 5.0])]
+    t = calc_trial_metrics([calc_session_metrics(df, RANDOM_RETURN) for df in dfs], dfs)
+    assert analysis.metric_notes(t) == {}
+    headline, intervals = analysis.format_summary(t, ["strength", "consistency"])
+    assert headline == f"strength 3.25, consistency {1 - 6 * math.sqrt(2) / 13:.4g}"
+    assert intervals == "IQM over 2 sessions [95% bootstrap CI]: strength 3.25 [2.5, 4]"
+
+
+def test_stability_note_for_a_flat_curve_above_random():
+    dfs = [make_eval_df([5.0] * 4), make_eval_df([6.0] * 4)]
+    t = calc_trial_metrics([calc_session_metrics(df, RANDOM_RETURN) for df in dfs], dfs)
+    assert list(analysis.metric_notes(t)) == ["stability"]
 
 
 def test_trial_means_skip_nan_sessions():

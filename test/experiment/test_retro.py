@@ -5,7 +5,7 @@ import math
 import pandas as pd
 import pytest
 
-from slm_lab.experiment import retro
+from slm_lab.experiment import analysis, retro
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
@@ -66,7 +66,7 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
     random_return = get_random_baseline("CartPole-v1")
     # strengths [1,3,2,4] and [3,3,4,6] at frames 100..400 (as test_analysis computes them by hand):
     # means 2.5 and 4; stability 5/6 and 1; consistency 1 - 2·Σ std / Σ mean = 1 - 6√2/13
-    assert metrics == pytest.approx({
+    assert {k: metrics[k] for k in analysis.TRIAL_METRICS} == pytest.approx({
         "frame": 400, "total_reward_ma": random_return + (2.5 + 4) / 2, "final_return": random_return + 5,
         "strength": 3.25, "max_strength": 5.0, "final_strength": 5.0,
         "sample_efficiency": (1 / 240 + 11 / 150 / 16) / 2,
@@ -74,6 +74,8 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
         "stability": (5 / 6 + 1) / 2, "consistency": 1 - 6 * math.sqrt(2) / 13,
         "num_sessions": 2,
     })
+    assert (metrics["strength_iqm"], metrics["strength_ci_low"], metrics["strength_ci_high"]) == \
+        pytest.approx((3.25, 2.5, 4.0))  # two sessions: their mean, [min, max] (test_analysis)
     session0 = util.read_json(run_dir.path("info", "s_t0_s0_session_metrics_scalar.json"))
     assert session0["strength"] == pytest.approx(2.5) and session0["stability"] == pytest.approx(5 / 6)
     assert not run_dir.path("info", "s_t0_s2_session_metrics_scalar.json").exists()
