@@ -23,7 +23,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME search [--ray-address HOST:PORT]   # Ray Tune experiment\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME dev --set env.max_frame=2000   # a quick check of a spec\n\n"
-    "  slm-lab plot data/RUN_A data/RUN_B --out compare.png   # overlay trial curves\n\n"
+    "  slm-lab plot data/RUN_A data/RUN_B --out both.png --band ci   # overlay trial curves\n\n"
+    "  slm-lab compare data/RUN_A data/RUN_B   # P(A > B) with its interval, performance profile\n\n"
     "  slm-lab retro data/RUN                 # regenerate a run folder's metrics and graphs\n\n"
     "  slm-lab benchmark                      # finished train runs under data/ → docs/BENCHMARKS.md"))
 
@@ -68,16 +69,38 @@ def run(
             ray_address=ray_address)
 
 
-@app.command(help="Overlay the mean return curves (total_reward_ma) of every trial of the run folders in one PNG.")
+@app.command(help=(
+    "Overlay the mean curve of a session dataframe column (default total_reward_ma) of every trial of the "
+    "run folders in one PNG, with a band over sessions. Curves are named by spec name and searched values."))
 def plot(
     run_dirs: list[str] = typer.Argument(..., help="run folders, e.g. data/ppo_cartpole_2026_01_01_120000"),
     out: str = typer.Option("multi_trial_graph.png", "--out", "-o", help="PNG file to write"),
     title: str = typer.Option(None, help="graph title"),
+    metric: str = typer.Option("total_reward_ma", help="column to draw: total_reward (smoothed), loss, entropy, ..."),
+    labels: list[str] = typer.Option([], "--label", help="legend name of each curve, in order (repeatable)"),
+    band: str = typer.Option("std", help="band over sessions: std | ci (95% bootstrap of the mean) | minmax | none"),
 ) -> None:
     from slm_lab.experiment.retro import plot_runs
 
-    count = plot_runs(run_dirs, out, title)
+    count = plot_runs(run_dirs, out, title, metric=metric, labels=labels, band=band)
     typer.echo(f"{count} trial curve(s) → {out}")
+
+
+@app.command(help=(
+    "Compare two runs of one env: each run's IQM over sessions with its 95% bootstrap interval, the "
+    "probability of improvement P(A > B) with its interval, and a performance-profile PNG."))
+def compare(
+    run_a: str = typer.Argument(..., help="run folder A"),
+    run_b: str = typer.Argument(..., help="run folder B"),
+    metric: str = typer.Option("strength", help="session metric to compare (strength, final_return, ...)"),
+    out: str = typer.Option("performance_profile.png", "--out", "-o", help="PNG file to write"),
+    trial_a: int = typer.Option(0, help="trial of run A (a search run has several)"),
+    trial_b: int = typer.Option(0, help="trial of run B"),
+) -> None:
+    from slm_lab.experiment.compare import compare as compare_runs, format_comparison
+
+    result = compare_runs(run_a, run_b, out, metric=metric, trial_a=trial_a, trial_b=trial_b)
+    typer.echo("\n".join(format_comparison(result)))
 
 
 @app.command(help="Retro-analysis: regenerate a finished run folder's metrics and graphs from its files.")

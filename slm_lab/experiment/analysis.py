@@ -12,7 +12,7 @@ workers' merged curve (global_agent_df); consistency is still over the workers.
 
 Beside each mean over sessions, a trial carries the interquartile mean over its sessions
 (`{metric}_iqm`) and a 95% bootstrap interval of that IQM (`{metric}_ci_low`, `_ci_high`;
-slm_lab/experiment/stats.py). The means stay the original's figures, so tables built from them
+slm_lab/lib/stats.py). The means stay the original's figures, so tables built from them
 stay comparable; the interval says how far four seeds can be trusted.
 
 Formulas follow the original SLM Lab (kengz/SLM-Lab, slm_lab/experiment/analysis.py).
@@ -28,14 +28,16 @@ import numpy as np
 import pandas as pd
 
 from slm_lab.agent.metrics import COLUMNS, MA_WINDOW
-from slm_lab.experiment import stats
-from slm_lab.lib.plot import plot_multi_trial, plot_session, plot_trial
+from slm_lab.experiment.random_baseline import get_random_baseline
+from slm_lab.lib import stats
+from slm_lab.lib.plot import GraphInfo, plot_multi_trial, plot_session, plot_trial
 
 __all__ = [
     "COLUMNS", "SESSION_METRICS", "TRIAL_METRICS", "INTERVAL_METRICS",
     "calc_strength", "calc_efficiency", "calc_stability", "calc_consistency",
     "calc_session_metrics", "calc_trial_metrics", "calc_intervals", "global_agent_df",
-    "calc_global_trial_metrics", "metric_notes", "format_summary",
+    "calc_global_trial_metrics", "metric_notes", "format_summary", "graph_info", "reward_threshold",
+    "session_graph_what",
     "plot_session", "plot_trial", "plot_multi_trial",
 ]
 
@@ -250,3 +252,25 @@ def format_summary(metrics: dict, keys: Sequence[str]) -> list[str]:
             for k in ranged))
     lines += [f"* {key}: {notes[key]}" for key in keys if key in notes]
     return lines
+
+
+def reward_threshold(env_id: str) -> float | None:
+    """gymnasium's `reward_threshold` of a registered env (the return at which it counts as
+    solved, e.g. 475 for CartPole-v1), else None."""
+    import gymnasium as gym
+
+    spec = gym.registry.get(env_id)
+    return None if spec is None or spec.reward_threshold is None else float(spec.reward_threshold)
+
+
+def graph_info(spec, name: str, sessions: int | None = None) -> GraphInfo:
+    """A graph's title parts and reference lines for a run of `spec` (a validated Spec)."""
+    return GraphInfo(name=name, algorithm=spec.agent.algorithm.name, env=spec.env.name,
+                     max_frame=spec.env.max_frame, sessions=sessions or spec.meta.max_session,
+                     random_return=get_random_baseline(spec.env.name),
+                     reward_threshold=reward_threshold(spec.env.name))
+
+
+def session_graph_what(file_kind: str, separate_eval: bool) -> str:
+    """The second title line of a session graph of the `file_kind` (train or eval) rows."""
+    return f"{file_kind} checkpoints" if separate_eval else "checkpoints (no rigorous_eval: the eval rows are the train rows)"

@@ -36,7 +36,8 @@ class Session:
     Log checkpoints (every log_frequency frames) add a train row; eval checkpoints (every
     eval_frequency) add an eval row when `rigorous_eval` is set (else the train rows are the
     eval rows, as in the original lab) and write the dataframes, the model files and the
-    resume checkpoint, in that order, each atomically.
+    resume checkpoint, in that order, each atomically. Rows written twice would be two identical
+    files: without `rigorous_eval` the rows are saved once, as the eval dataframe and graph.
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
@@ -100,9 +101,10 @@ class Session:
     def _log_checkpoint(self) -> None:
         row = self.agent.metrics.add_row("train")
         self.tb.log_row(row, row["frame"])
+        loss = f"loss {row['loss']:.4g}" if row["opt_step"] else "no update yet"  # no loss before one
         log.log(logging.DEBUG if self.progress.active else logging.INFO,
                 f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
-                f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | loss {row['loss']:.4g}")
+                f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | {loss}")
         if not self.rigorous_eval and self.on_eval is not None:
             self.on_eval(row)  # the train rows are the eval rows
 
@@ -122,10 +124,15 @@ class Session:
         if self.rigorous_eval and self.on_eval is not None:
             self.on_eval(rows[-1])
 
+    def _df_files(self) -> dict[str, str]:
+        """Rows kind → the file kind they are saved as: without a separate eval the train rows
+        are the eval rows, saved once, as eval (the rows the metrics come from)."""
+        return {"train": "train", "eval": "eval"} if self.agent.metrics.separate_eval else {"train": "eval"}
+
     def _save_dfs(self) -> None:
-        for kind in ("train", "eval"):
+        for kind, file in self._df_files().items():
             df = self.agent.metrics.df(kind)
-            util.atomic_write_csv(df, self.run_dir.path("info", f"{self.prename}_session_df_{kind}.csv"))
+            util.atomic_write_csv(df, self.run_dir.path("info", f"{self.prename}_session_df_{file}.csv"))
 
     def _save_resume(self) -> None:
         session_state = {"best_ma": float(self.best_ma), "frame": self.env.clock.frame}
@@ -138,8 +145,8 @@ class Session:
         session_state = checkpoint.restore(state, self.agent, self.env)
         self.best_ma = session_state["best_ma"]
         frame = self.saved_frame = session_state["frame"]
-        for kind in ("train", "eval"):
-            path = self.run_dir.path("info", f"{self.prename}_session_df_{kind}.csv")
+        for kind, file in self._df_files().items():
+            path = self.run_dir.path("info", f"{self.prename}_session_df_{file}.csv")
             df = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=analysis.COLUMNS)
             self.agent.metrics.load_df(kind, df[df["frame"] <= frame])
         log.info(f"{self.prename} resumes at frame {frame} from {self.resume_path}")
@@ -156,14 +163,16 @@ class Session:
         eval_df = self.agent.metrics.df("eval")
         metrics = analysis.calc_session_metrics(eval_df, get_random_baseline(self.env.name))
         util.atomic_write_json(self.run_dir.path("info", f"{self.prename}_session_metrics_scalar.json"), metrics)
-        graph = {kind: self.run_dir.path("graph", f"{self.prename}_session_graph_{kind}.png")
-                 for kind in ("train", "eval")}
-        if self.agent.metrics.separate_eval:
-            for kind, path in graph.items():
-                plot.plot_session(self.agent.metrics.df(kind), path, f"{self.prename} ({kind})")
-        else:  # the eval rows are the train rows: one graph, drawn once
-            plot.plot_session(self.agent.metrics.df("train"), graph["train"], self.prename)
-            util.atomic_copy(graph["train"], graph["eval"])
+        info = analysis.graph_info(self.spec, self.prename)
+        for kind, file in self._df_files().items():
+            plot.plot_session(self.agent.metrics.df(kind), self.run_dir.path(
+                "graph", f"{self.prename}_session_graph_{file}.png"), info,
+                analysis.session_graph_what(file, self.agent.metrics.separate_eval))
+        if not self.env.clock.opt_step and self.agent.algorithm.nets:
+            log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update: its "
+                        f"memory never held a first batch, so the metrics are those of the untrained agent; "
+                        f"raise env.max_frame, or lower what the first batch waits for (training_frequency, "
+                        f"training_start_step, time_horizon, batch_size)")
         self._close()
         return metrics
 
@@ -322,13 +331,14 @@ class Trial:
     def _analyse(self, session_metrics: dict[int, dict]) -> dict:
         dfs = [pd.read_csv(self.run_dir.path("info", f"{self.prename}_s{s}_session_df_eval.csv"))
                for s in session_metrics]
-        title = self.prename
+        info = analysis.graph_info(self.spec, self.prename, sessions=len(session_metrics))
+        what = None
         if self.spec.meta.distributed:
             global_df = analysis.global_agent_df(dfs)
             util.atomic_write_csv(global_df, self.run_dir.path("info", f"{self.prename}_global_df_eval.csv"))
             metrics = analysis.calc_global_trial_metrics(
                 global_df, dfs, get_random_baseline(self.spec.env.name))
-            dfs, title = [global_df], f"{self.prename}: global agent of {len(session_metrics)} Hogwild workers"
+            dfs, what = [global_df], f"global agent of {len(session_metrics)} Hogwild workers"
         else:
             metrics = analysis.calc_trial_metrics(list(session_metrics.values()), dfs)
         metrics["sessions"] = sorted(session_metrics)
@@ -336,7 +346,7 @@ class Trial:
         util.atomic_write_json(self.run_dir.path("info", name), metrics)
         util.atomic_write_json(self.run_dir.path("", name), metrics)
         graph = f"{self.prename}_trial_graph_mean_returns.png"
-        plot.plot_trial(dfs, self.run_dir.path("graph", graph), title)
+        plot.plot_trial(dfs, self.run_dir.path("graph", graph), info, what=what)
         util.atomic_copy(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
         return metrics
 

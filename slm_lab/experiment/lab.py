@@ -13,6 +13,7 @@ from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
+DEV_PROBE_FRAMES = 100_000  # dev mode grows to one update, up to this many frames
 DATA_DIR = Path("data")
 ALL_MODES = "dev, train, search, train@{run_dir|latest}, enjoy@{session_spec_file}, eval@{session_spec_file}"
 
@@ -55,7 +56,7 @@ def _run_one(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | N
     if mode.startswith("train@"):
         return _train(spec, find_run_dir(spec.name, mode.removeprefix("train@")), mode, sets, resume=True)
     if mode == "dev":
-        spec = dev_spec(spec)
+        spec = fit_first_update(dev_spec(spec), spec.env.max_frame)
     return _train(spec, _create_run_dir(spec.name), mode, sets)
 
 
@@ -125,6 +126,48 @@ def dev_spec(spec: Spec) -> Spec:
     spec.env.max_frame = min(spec.env.max_frame, DEV_MAX_FRAME)
     spec.meta.eval_frequency = min(spec.meta.eval_frequency, spec.env.max_frame // 10 or 1)
     spec.meta.log_frequency = spec.meta.eval_frequency
+    return spec
+
+
+def first_update_frame(spec: Spec, limit: int) -> int | None:
+    """The frame at which the agent's memory first holds a batch to train on, found by acting
+    (with no training) for up to `limit` frames; None if it holds none by then, or if the
+    algorithm trains no net (Random)."""
+    from slm_lab.agent.agent import Agent
+    from slm_lab.env import make_env
+
+    env = make_env(spec.env.model_copy(update={"max_frame": limit}), seed=0)
+    try:
+        agent = Agent(spec, env)
+        if not agent.algorithm.nets:
+            return None
+        state = env.reset(seed=0)
+        while env.clock.frame < limit:
+            action = agent.act(state)
+            next_state, reward, terminated, truncated, info = env.step(action)
+            agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
+            if agent.memory.ready:
+                return env.clock.frame
+            state = next_state
+        return None
+    finally:
+        env.close()
+
+
+def fit_first_update(spec: Spec, spec_max_frame: int) -> Spec:
+    """Dev mode's frame cap, grown to the first update where that comes later (so that a dev
+    run trains at least once), or a warning that says why it cannot."""
+    if spec.env.max_frame >= spec_max_frame:
+        return spec
+    limit = min(spec_max_frame, DEV_PROBE_FRAMES)
+    frame = first_update_frame(spec, limit)
+    if frame is None:
+        log.warning(f"dev: {spec.name}'s first update comes after {limit} frames (its memory holds no batch by "
+                    f"then): this dev run of {spec.env.max_frame} frames will not train")
+    elif frame > spec.env.max_frame:
+        log.info(f"dev: {spec.name}'s first update is at frame {frame}: max_frame {spec.env.max_frame} → {frame}")
+        spec = spec.model_copy(deep=True)
+        spec.env.max_frame = frame
     return spec
 
 

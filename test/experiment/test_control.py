@@ -89,8 +89,24 @@ def test_without_rigorous_eval_the_metrics_come_from_the_log_rows(tmp_path):
     s.env.max_frame, s.meta.log_frequency, s.meta.eval_frequency = 300, 20, 100
     session = Session(s, RunDir.create("c", tmp_path), 0, 0, seed=4)
     metrics = session.run()
-    train = pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_train.csv")))
+    # the eval rows are the train rows: saved once, as the eval dataframe and graph
+    train = pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_eval.csv")))
     assert train["frame"].tolist() == list(range(20, 301, 20))
-    assert pd.read_csv(next(tmp_path.glob("c_*/info/c_t0_s0_session_df_eval.csv"))).equals(train)
+    assert not list(tmp_path.glob("c_*/*/c_t0_s0_session_*_train.*"))
+    assert next(tmp_path.glob("c_*/graph/c_t0_s0_session_graph_eval.png")).stat().st_size
     assert metrics["total_reward_ma"] == pytest.approx(train["total_reward"].mean())
     assert metrics["final_return"] == pytest.approx(train["total_reward"].iloc[-1])
+
+
+def test_no_loss_is_logged_before_the_first_update_and_a_run_without_one_warns(tmp_path, caplog):
+    from slm_lab.experiment.control import Session
+
+    s = spec(1, seed=4, env="CartPole-v1")
+    s.agent.algorithm.training_frequency = 1000  # episodes: far more than 100 frames hold
+    s.env.max_frame, s.meta.eval_frequency = 100, 50
+    with caplog.at_level("INFO"):
+        Session(s, RunDir.create("c", tmp_path), 0, 0, seed=4).run()
+    lines = [r.getMessage() for r in caplog.records if "frame" in r.getMessage()]
+    assert lines and all("no update yet" in m for m in lines if " | fps " in m)
+    assert not any("loss nan" in m for m in lines)
+    assert any("ended at frame 100 without a single update" in m for m in lines)

@@ -57,3 +57,32 @@ def test_spec_params_runs_once_per_env(tmp_path, monkeypatch):
     assert sorted(envs) == ["Acrobot-v1", "CartPole-v1"]
     single = lab.run_lab(str(tmp_path / "s.json"), "s", "train", {"env": "CartPole-v1"})
     assert isinstance(single, dict) and len(list((tmp_path / "data").iterdir())) == 3
+
+
+@pytest.fixture
+def long_rollout_spec(monkeypatch):
+    """PPO on CartPole training on rollouts of 150 steps × 8 envs (1200 frames), with dev's cap
+    lowered to 1000 frames (the same case as a 10k cap and a longer rollout, in less time)."""
+    monkeypatch.setattr(lab, "DEV_MAX_FRAME", 1000)
+    return load_spec("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", {"agent.algorithm.time_horizon": "150"})
+
+
+def test_dev_grows_to_the_first_update(long_rollout_spec, caplog):
+    spec = long_rollout_spec
+    dev = lab.fit_first_update(lab.dev_spec(spec), spec.env.max_frame)
+    assert dev.env.max_frame == 150 * 8
+    assert "first update is at frame 1200: max_frame 1000 → 1200" in caplog.text
+
+
+def test_dev_keeps_its_cap_when_the_first_update_fits():
+    spec = load_spec("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole")
+    assert lab.first_update_frame(spec, 10_000) == 32 * 8  # time_horizon × num_envs
+    assert lab.fit_first_update(lab.dev_spec(spec), spec.env.max_frame).env.max_frame == lab.DEV_MAX_FRAME
+
+
+def test_dev_says_why_it_cannot_grow(long_rollout_spec, caplog, monkeypatch):
+    spec = long_rollout_spec
+    monkeypatch.setattr(lab, "DEV_PROBE_FRAMES", 1100)
+    dev = lab.fit_first_update(lab.dev_spec(spec), spec.env.max_frame)
+    assert dev.env.max_frame == 1000
+    assert "first update comes after 1100 frames" in caplog.text and "will not train" in caplog.text

@@ -62,8 +62,7 @@ def test_sigkill_then_resume_to_a_larger_max_frame(tmp_path):
     assert "resumes at frame" in result.stderr
     # no rigorous_eval: the eval rows are the train rows (every log_frequency), as the original's
     assert eval_frames(tmp_path) == list(range(500, 12_001, 500))
-    train = pd.read_csv(next(tmp_path.glob("data/s_*/info/s_t0_s0_session_df_train.csv")))["frame"].tolist()
-    assert train == list(range(500, 12_001, 500))
+    assert not list(tmp_path.glob("data/s_*/info/s_t0_s0_session_df_train.csv"))  # the eval file holds them
     metrics = json.loads(next(tmp_path.glob("data/s_*/s_t0_trial_metrics_scalar.json")).read_text())
     assert metrics["frame"] == 12_000
 

@@ -97,12 +97,41 @@ def test_a_trial_without_session_data_gives_none(tmp_path):
 
 
 def test_retro_analyse_a_train_run(tmp_path):
-    run_dir = run_folder(tmp_path, trials=(0, 1))
-    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # trial 1 has no data
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    write_session(run_dir, 0, 1, [3, 3, 4, 6])
     summary = retro.retro_analyse(run_dir.root)
     assert summary["spec_name"] == "s" and list(summary["trials"]) == [0]
-    assert summary["trials"][0]["strength"] == pytest.approx(2.5)
+    assert summary["trials"][0]["strength"] == pytest.approx(3.25)
     assert "experiment_df" not in summary  # not a search run: no search trial records
+
+
+def test_retro_of_a_crashed_run_says_what_is_missing(tmp_path):
+    run_dir = run_folder(tmp_path, trials=(0, 1))
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # s1 never wrote; trial 1 has no data at all
+    with pytest.raises(retro.IncompleteRun) as err:
+        retro.retro_analyse(run_dir.root)
+    assert err.value.exit_code == 2
+    assert "1 trial(s) analysed, but the run is incomplete: s_t0_s1: no session dataframe in info/; " \
+           "s_t1_s0: no session dataframe in info/; s_t1_s1: no session dataframe in info/" in str(err.value)
+    assert run_dir.path("", "s_t0_trial_metrics_scalar.json").exists()  # what there is was analysed
+
+
+def test_retro_of_a_run_stopped_short_names_the_frame_and_the_resume(tmp_path):
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    write_session(run_dir, 0, 1, [3])  # stops at frame 100 of the spec's 300
+    run_dir.path("model", "s_t0_s1_resume.pt").write_bytes(b"state")
+    with pytest.raises(retro.IncompleteRun, match=f"s_t0_s1: data stops at frame 100 of 300 "
+                                                  f"\\(resume with train@{run_dir.root}\\)"):
+        retro.retro_analyse(run_dir.root)
+
+
+def test_retro_of_a_run_that_never_started_a_trial(tmp_path):
+    run_dir = RunDir.create("s", tmp_path)
+    run_dir.write_spec("s", SPEC, "s", mode="train")
+    with pytest.raises(retro.IncompleteRun, match="0 trial\\(s\\) analysed.*no trial started"):
+        retro.retro_analyse(run_dir.root)
 
 
 def test_retro_analyse_needs_a_run_folder(tmp_path):

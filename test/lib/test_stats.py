@@ -1,11 +1,11 @@
-"""Interval estimates of slm_lab/experiment/stats.py against hand-computed values."""
+"""Interval estimates of slm_lab/lib/stats.py against hand-computed values."""
 
 import math
 
 import numpy as np
 import pytest
 
-from slm_lab.experiment import stats
+from slm_lab.lib import stats
 
 
 def test_iqm_drops_a_quarter_at_each_end():
