@@ -63,7 +63,8 @@ def plot_experiment(df: pd.DataFrame, variables: Mapping[str, str], metrics: Seq
     variables = dict(variables) or {"trial": "choice"}
     metrics = [m for m in metrics if m in df and df[m].notna().any()] or list(metrics[:1])
     width = max(6.4, 2.8 * len(variables) + 1)
-    fig, axes = plot.new_figure(len(metrics), textwrap.fill(title, width=int(width * 11)), width=width,
+    wrapped = "\n".join(textwrap.fill(line, width=int(width * 11)) for line in title.splitlines())
+    fig, axes = plot.new_figure(len(metrics), wrapped, width=width,
                                 ncols=len(variables), sharex="col")
     fig.set_figheight(1.6 + 1.9 * len(metrics))
     for j, (var, kind) in enumerate(variables.items()):

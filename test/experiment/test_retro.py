@@ -202,3 +202,54 @@ def test_find_spec_name_of_a_spec_named_like_a_trial(tmp_path):
     for prename in ("ppo_t1", "ppo_t1_t0", "ppo_t1_t0_s0"):
         run_dir.write_spec("ppo_t1", SPEC, prename)
     assert retro.find_spec_name(run_dir) == "ppo_t1"
+
+
+def test_values_label_names_curves_by_their_searched_values():
+    assert retro.values_label({"agent.algorithm.gamma": 0.99, "agent.net.hid_layers": [64, 64]}) == \
+        "gamma=0.99, hid_layers=[64, 64]"
+    # two variables with the same last part keep their whole paths
+    assert retro.values_label({"agent.net.optim_spec.lr": 0.001, "agent.critic_net.optim_spec.lr": 0.01}) == \
+        "agent.net.optim_spec.lr=0.001, agent.critic_net.optim_spec.lr=0.01"
+
+
+def test_analyse_experiment_draws_by_search_kind_with_values_in_the_legend(tmp_path, monkeypatch):
+    run_dir = search_folder(tmp_path, {0: ("done", 5.0), 1: ("done", 7.0)})
+    spec = {**SPEC, "search": {"agent.algorithm.gamma__uniform": [0.9, 0.99], "agent.net.hid_layers__choice": [[], [4]]}}
+    run_dir.write_spec("s", spec, "s", mode="search")
+    for t in (0, 1):
+        run_dir.write_spec("s", SPEC, RunDir.prename("s", t), seeds=[0], trial=t)
+        write_session(run_dir, t, 0, [1, 2, 3])
+    drawn, experiment, multi = {}, retro.plot_search.plot_experiment, retro.plot.plot_multi_trial
+    monkeypatch.setattr(retro.plot_search, "plot_experiment",
+                        lambda df, kinds, *a: drawn.update(kinds=kinds, fig=experiment(df, kinds, *a)))
+    monkeypatch.setattr(retro.plot, "plot_multi_trial",
+                        lambda curves, *a, **k: drawn.update(names=list(curves), multi=multi(curves, *a, **k)))
+    retro.analyse_experiment(run_dir, "s")
+    assert drawn["fig"]._suptitle.get_text() == \
+        "Reinforce on CartPole-v1, 300 frames, 1 session\ns: search, 2 of 2 trials with results"
+    assert len(drawn["fig"].get_axes()) == 2  # the consistency row is left out: no trial has one
+    assert drawn["kinds"] == {"agent.algorithm.gamma": "uniform", "agent.net.hid_layers": "choice"}
+    assert drawn["names"] == ["t1: gamma=0.91, hid_layers=[4]", "t0: gamma=0.9, hid_layers=[]"]  # strongest first
+
+
+def test_plot_runs_metric_labels_and_band(tmp_path):
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    assert retro.plot_runs([run_dir.root, run_dir.root], tmp_path / "two.png", metric="total_reward",
+                           labels=["first", "second"], band="minmax") == 2
+    with pytest.raises(LabError, match="1 --label given for 2 curves: s \\(s_.*\\), s \\(s_.*\\)"):
+        retro.plot_runs([run_dir.root, run_dir.root], tmp_path / "x.png", labels=["one"])
+    with pytest.raises(LabError, match="--metric 'total_rewrd' is not a session dataframe column.*did you mean"):
+        retro.plot_runs([run_dir.root], tmp_path / "x.png", metric="total_rewrd")
+    with pytest.raises(LabError, match="--band 'iqr': expected one of std, ci, minmax, none"):
+        retro.plot_runs([run_dir.root], tmp_path / "x.png", band="iqr")
+
+
+def test_retro_command_of_a_crashed_run_exits_2(tmp_path):
+    from test.test_cli import run_cli
+
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # s1 crashed before its first checkpoint
+    result = run_cli("retro", str(run_dir.root), cwd=tmp_path, cli=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "s_t0_s1: no session dataframe in info/" in result.stderr
