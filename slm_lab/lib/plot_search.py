@@ -39,6 +39,8 @@ def _is_categorical(values: pd.Series, kind: str) -> bool:
 
 def _scatter(ax: Axes, values: pd.Series, y: pd.Series, kind: str) -> None:
     measured = y.notna()
+    if not measured.any():  # no trial has a result yet: an empty panel, with no axis to fix
+        return
     if _is_categorical(values, kind):
         order = _categories(values)
         position = {str(v): i for i, v in enumerate(order)}

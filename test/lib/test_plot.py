@@ -188,3 +188,10 @@ def test_plot_profiles(tmp_path):
     ax = fig.get_axes()[0]
     assert (ax.get_xlabel(), ax.get_ylabel(), legend(ax)) == ("strength", "fraction of sessions above", ["a", "b"])
     assert title(fig) == "profile"
+
+
+def test_plot_experiment_before_any_result(tmp_path):
+    df = experiment_df().iloc[:0]
+    fig = plot_search.plot_experiment(df, {"agent.net.lr": "loguniform"}, ["strength"], tmp_path / "e.png", "none yet")
+    assert_png(tmp_path / "e.png")
+    assert fig.get_axes()[0].get_xlabel() == "lr (loguniform)"
