@@ -36,8 +36,7 @@ class Session:
     Log checkpoints (every log_frequency frames) add a train row; eval checkpoints (every
     eval_frequency) add an eval row when `rigorous_eval` is set (else the train rows are the
     eval rows, as in the original lab) and write the dataframes, the model files and the
-    resume checkpoint, in that order, each atomically. Rows written twice would be two identical
-    files: without `rigorous_eval` the rows are saved once, as the eval dataframe and graph.
+    resume checkpoint, in that order, each atomically (without rigorous_eval: once, as eval).
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
@@ -125,8 +124,7 @@ class Session:
             self.on_eval(rows[-1])
 
     def _df_files(self) -> dict[str, str]:
-        """Rows kind → the file kind they are saved as: without a separate eval the train rows
-        are the eval rows, saved once, as eval (the rows the metrics come from)."""
+        """Rows kind → file kind: without a separate eval the train rows are saved once, as eval."""
         return {"train": "train", "eval": "eval"} if self.agent.metrics.separate_eval else {"train": "eval"}
 
     def _save_dfs(self) -> None:
@@ -163,16 +161,14 @@ class Session:
         eval_df = self.agent.metrics.df("eval")
         metrics = analysis.calc_session_metrics(eval_df, get_random_baseline(self.env.name))
         util.atomic_write_json(self.run_dir.path("info", f"{self.prename}_session_metrics_scalar.json"), metrics)
-        info = analysis.graph_info(self.spec, self.prename)
+        info, separate = analysis.graph_info(self.spec, self.prename), self.agent.metrics.separate_eval
         for kind, file in self._df_files().items():
-            plot.plot_session(self.agent.metrics.df(kind), self.run_dir.path(
-                "graph", f"{self.prename}_session_graph_{file}.png"), info,
-                analysis.session_graph_what(file, self.agent.metrics.separate_eval))
+            plot.plot_session(self.agent.metrics.df(kind), self.run_dir.path("graph", f"{self.prename}_session_graph_"
+                              f"{file}.png"), info, analysis.session_graph_what(file, separate))
         if not self.env.clock.opt_step and self.agent.algorithm.nets:
-            log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update: its "
-                        f"memory never held a first batch, so the metrics are those of the untrained agent; "
-                        f"raise env.max_frame, or lower what the first batch waits for (training_frequency, "
-                        f"training_start_step, time_horizon, batch_size)")
+            log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update (no first "
+                        f"batch): its metrics are an untrained agent's; raise env.max_frame or lower what the "
+                        f"first batch waits for (training_frequency, training_start_step, time_horizon, batch_size)")
         self._close()
         return metrics
 
@@ -331,8 +327,7 @@ class Trial:
     def _analyse(self, session_metrics: dict[int, dict]) -> dict:
         dfs = [pd.read_csv(self.run_dir.path("info", f"{self.prename}_s{s}_session_df_eval.csv"))
                for s in session_metrics]
-        info = analysis.graph_info(self.spec, self.prename, sessions=len(session_metrics))
-        what = None
+        info, what = analysis.graph_info(self.spec, self.prename, sessions=len(session_metrics)), None
         if self.spec.meta.distributed:
             global_df = analysis.global_agent_df(dfs)
             util.atomic_write_csv(global_df, self.run_dir.path("info", f"{self.prename}_global_df_eval.csv"))
