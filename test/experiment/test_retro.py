@@ -5,7 +5,7 @@ import math
 import pandas as pd
 import pytest
 
-from slm_lab.experiment import retro
+from slm_lab.experiment import analysis, retro
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
@@ -66,7 +66,7 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
     random_return = get_random_baseline("CartPole-v1")
     # strengths [1,3,2,4] and [3,3,4,6] at frames 100..400 (as test_analysis computes them by hand):
     # means 2.5 and 4; stability 5/6 and 1; consistency 1 - 2·Σ std / Σ mean = 1 - 6√2/13
-    assert metrics == pytest.approx({
+    assert {k: metrics[k] for k in analysis.TRIAL_METRICS} == pytest.approx({
         "frame": 400, "total_reward_ma": random_return + (2.5 + 4) / 2, "final_return": random_return + 5,
         "strength": 3.25, "max_strength": 5.0, "final_strength": 5.0,
         "sample_efficiency": (1 / 240 + 11 / 150 / 16) / 2,
@@ -74,6 +74,8 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
         "stability": (5 / 6 + 1) / 2, "consistency": 1 - 6 * math.sqrt(2) / 13,
         "num_sessions": 2,
     })
+    assert (metrics["strength_iqm"], metrics["strength_ci_low"], metrics["strength_ci_high"]) == \
+        pytest.approx((3.25, 2.5, 4.0))  # two sessions: their mean, [min, max] (test_analysis)
     session0 = util.read_json(run_dir.path("info", "s_t0_s0_session_metrics_scalar.json"))
     assert session0["strength"] == pytest.approx(2.5) and session0["stability"] == pytest.approx(5 / 6)
     assert not run_dir.path("info", "s_t0_s2_session_metrics_scalar.json").exists()
@@ -95,12 +97,41 @@ def test_a_trial_without_session_data_gives_none(tmp_path):
 
 
 def test_retro_analyse_a_train_run(tmp_path):
-    run_dir = run_folder(tmp_path, trials=(0, 1))
-    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # trial 1 has no data
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    write_session(run_dir, 0, 1, [3, 3, 4, 6])
     summary = retro.retro_analyse(run_dir.root)
     assert summary["spec_name"] == "s" and list(summary["trials"]) == [0]
-    assert summary["trials"][0]["strength"] == pytest.approx(2.5)
+    assert summary["trials"][0]["strength"] == pytest.approx(3.25)
     assert "experiment_df" not in summary  # not a search run: no search trial records
+
+
+def test_retro_of_a_crashed_run_says_what_is_missing(tmp_path):
+    run_dir = run_folder(tmp_path, trials=(0, 1))
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # s1 never wrote; trial 1 has no data at all
+    with pytest.raises(retro.IncompleteRun) as err:
+        retro.retro_analyse(run_dir.root)
+    assert err.value.exit_code == 2
+    assert "1 trial(s) analysed, but the run is incomplete: s_t0_s1: no session dataframe in info/; " \
+           "s_t1_s0: no session dataframe in info/; s_t1_s1: no session dataframe in info/" in str(err.value)
+    assert run_dir.path("", "s_t0_trial_metrics_scalar.json").exists()  # what there is was analysed
+
+
+def test_retro_of_a_run_stopped_short_names_the_frame_and_the_resume(tmp_path):
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    write_session(run_dir, 0, 1, [3])  # stops at frame 100 of the spec's 300
+    run_dir.path("model", "s_t0_s1_resume.pt").write_bytes(b"state")
+    with pytest.raises(retro.IncompleteRun, match=f"s_t0_s1: data stops at frame 100 of 300 "
+                                                  f"\\(resume with train@{run_dir.root}\\)"):
+        retro.retro_analyse(run_dir.root)
+
+
+def test_retro_of_a_run_that_never_started_a_trial(tmp_path):
+    run_dir = RunDir.create("s", tmp_path)
+    run_dir.write_spec("s", SPEC, "s", mode="train")
+    with pytest.raises(retro.IncompleteRun, match="0 trial\\(s\\) analysed.*no trial started"):
+        retro.retro_analyse(run_dir.root)
 
 
 def test_retro_analyse_needs_a_run_folder(tmp_path):
@@ -171,3 +202,54 @@ def test_find_spec_name_of_a_spec_named_like_a_trial(tmp_path):
     for prename in ("ppo_t1", "ppo_t1_t0", "ppo_t1_t0_s0"):
         run_dir.write_spec("ppo_t1", SPEC, prename)
     assert retro.find_spec_name(run_dir) == "ppo_t1"
+
+
+def test_values_label_names_curves_by_their_searched_values():
+    assert retro.values_label({"agent.algorithm.gamma": 0.99, "agent.net.hid_layers": [64, 64]}) == \
+        "gamma=0.99, hid_layers=[64, 64]"
+    # two variables with the same last part keep their whole paths
+    assert retro.values_label({"agent.net.optim_spec.lr": 0.001, "agent.critic_net.optim_spec.lr": 0.01}) == \
+        "agent.net.optim_spec.lr=0.001, agent.critic_net.optim_spec.lr=0.01"
+
+
+def test_analyse_experiment_draws_by_search_kind_with_values_in_the_legend(tmp_path, monkeypatch):
+    run_dir = search_folder(tmp_path, {0: ("done", 5.0), 1: ("done", 7.0)})
+    spec = {**SPEC, "search": {"agent.algorithm.gamma__uniform": [0.9, 0.99], "agent.net.hid_layers__choice": [[], [4]]}}
+    run_dir.write_spec("s", spec, "s", mode="search")
+    for t in (0, 1):
+        run_dir.write_spec("s", SPEC, RunDir.prename("s", t), seeds=[0], trial=t)
+        write_session(run_dir, t, 0, [1, 2, 3])
+    drawn, experiment, multi = {}, retro.plot_search.plot_experiment, retro.plot.plot_multi_trial
+    monkeypatch.setattr(retro.plot_search, "plot_experiment",
+                        lambda df, kinds, *a: drawn.update(kinds=kinds, fig=experiment(df, kinds, *a)))
+    monkeypatch.setattr(retro.plot, "plot_multi_trial",
+                        lambda curves, *a, **k: drawn.update(names=list(curves), multi=multi(curves, *a, **k)))
+    retro.analyse_experiment(run_dir, "s")
+    assert drawn["fig"]._suptitle.get_text() == \
+        "Reinforce on CartPole-v1, 300 frames, 1 session\ns: search, 2 of 2 trials with results"
+    assert len(drawn["fig"].get_axes()) == 2  # the consistency row is left out: no trial has one
+    assert drawn["kinds"] == {"agent.algorithm.gamma": "uniform", "agent.net.hid_layers": "choice"}
+    assert drawn["names"] == ["t1: gamma=0.91, hid_layers=[4]", "t0: gamma=0.9, hid_layers=[]"]  # strongest first
+
+
+def test_plot_runs_metric_labels_and_band(tmp_path):
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])
+    assert retro.plot_runs([run_dir.root, run_dir.root], tmp_path / "two.png", metric="total_reward",
+                           labels=["first", "second"], band="minmax") == 2
+    with pytest.raises(LabError, match="1 --label given for 2 curves: s \\(s_.*\\), s \\(s_.*\\)"):
+        retro.plot_runs([run_dir.root, run_dir.root], tmp_path / "x.png", labels=["one"])
+    with pytest.raises(LabError, match="--metric 'total_rewrd' is not a session dataframe column.*did you mean"):
+        retro.plot_runs([run_dir.root], tmp_path / "x.png", metric="total_rewrd")
+    with pytest.raises(LabError, match="--band 'iqr': expected one of std, ci, minmax, none"):
+        retro.plot_runs([run_dir.root], tmp_path / "x.png", band="iqr")
+
+
+def test_retro_command_of_a_crashed_run_exits_2(tmp_path):
+    from test.test_cli import run_cli
+
+    run_dir = run_folder(tmp_path)
+    write_session(run_dir, 0, 0, [1, 3, 2, 4])  # s1 crashed before its first checkpoint
+    result = run_cli("retro", str(run_dir.root), cwd=tmp_path, cli=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "s_t0_s1: no session dataframe in info/" in result.stderr
