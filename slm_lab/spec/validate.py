@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import copy
 import importlib
 import re
 import types
@@ -17,6 +18,7 @@ from pydantic_core import PydanticCustomError
 from slm_lab.lib.error import SpecError, did_you_mean
 from slm_lab.spec.base import SpecModel
 from slm_lab.spec.env_ids import map_spec_env_ids
+from slm_lab.spec.legacy import LEGACY_KEYS, drop_key, drop_legacy_search, warn_ignored
 from slm_lab.spec.loader import read_spec_file, resolve_spec_path, select_spec
 from slm_lab.spec.normalize import normalize_spec
 from slm_lab.spec.sections import EnvSpec, MetaSpec
@@ -248,31 +250,64 @@ def _keys(node: Any) -> Iterable[str]:
     return (node if isinstance(node, type) else type(node)).model_fields
 
 
+def _check_search_path(spec: Spec, key: str) -> bool:
+    """True when the search key's path names a key of the typed spec (set in the file or
+    defaulted), False when it is a legacy key the original never read; else a SpecError."""
+    node: Any = spec
+    path = key.rpartition("__")[0]
+    parts = path.split(".")
+    for i, part in enumerate(parts):
+        exists, child = _child(node, part) if node is not None else (True, None)
+        if i == 0:
+            exists = exists and part in SEARCHABLE_SECTIONS
+        if not exists:
+            if path in LEGACY_KEYS:
+                warn_ignored(spec.spec_file, spec.name, f"search.{key}", LEGACY_KEYS[path])
+                return False
+            fields = SEARCHABLE_SECTIONS if i == 0 else _keys(node)
+            where = ".".join(parts[:i]) or "the spec"
+            raise SpecError(f"searched key '{part}' is not in {where}{did_you_mean(part, fields)}",
+                            key_path=f"search.{key}")
+        node = child
+    return True
+
+
 def check_search_paths(spec: Spec) -> None:
-    """Each search key's path names a key of the typed spec (set in the file or defaulted)."""
-    for key in spec.search:
-        node: Any = spec
-        parts = key.rpartition("__")[0].split(".")
-        for i, part in enumerate(parts):
-            exists, child = _child(node, part) if node is not None else (True, None)
-            if i == 0:
-                exists = exists and part in SEARCHABLE_SECTIONS
-            if not exists:
-                fields = SEARCHABLE_SECTIONS if i == 0 else _keys(node)
-                where = ".".join(parts[:i]) or "the spec"
-                raise SpecError(f"searched key '{part}' is not in {where}{did_you_mean(part, fields)}",
-                                key_path=f"search.{key}")
-            node = child
+    """Check every search key's path; legacy ones are dropped from the search."""
+    kept = {key: value for key, value in spec.search.items() if _check_search_path(spec, key)}
+    if len(kept) < len(spec.search):
+        spec.search = kept
 
 
 # ---- public API ----
 
-def load_spec_dict(d: dict) -> Spec:
-    """Validate a canonical spec dict (e.g. a run folder's saved spec) into a `Spec`."""
+def _legacy_paths(e: ValidationError, d: dict) -> list[str]:
+    """The unknown keys of a ValidationError that are legacy keys (legacy.LEGACY_KEYS)."""
+    paths = (_locate(err["loc"], d)[0] for err in e.errors(include_url=False) if err["type"] == "extra_forbidden")
+    return list(dict.fromkeys(path for path in paths if path in LEGACY_KEYS))
+
+
+def _validate(d: dict) -> Spec:
+    """Spec.model_validate; unknown legacy keys are warned about and dropped, then it retries."""
     try:
-        spec = Spec.model_validate(d)
+        return Spec.model_validate(d)
+    except ValidationError as e:
+        legacy = _legacy_paths(e, d)
+        if not legacy:
+            raise _to_spec_error(e, d) from None
+    d = copy.deepcopy(d)
+    for path in legacy:
+        warn_ignored(d.get("spec_file"), d.get("name"), path, LEGACY_KEYS[path])
+        drop_key(d, path)
+    try:
+        return Spec.model_validate(d)
     except ValidationError as e:
         raise _to_spec_error(e, d) from None
+
+
+def load_spec_dict(d: dict) -> Spec:
+    """Validate a canonical spec dict (e.g. a run folder's saved spec) into a `Spec`."""
+    spec = _validate(d)
     check_search_paths(spec)
     return spec
 
@@ -308,7 +343,10 @@ def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None
     file, raw = _read_raw(spec_file, spec_name)
     variables, overrides = split_sets(sets)
     with _spec_context(file, spec_name):
-        canonical = normalize_spec(fill_templates(raw, variables), spec_name)
+        filled = fill_templates(raw, variables)
+        if "search" in filled:
+            filled["search"] = drop_legacy_search(filled["search"], file, spec_name)
+        canonical = normalize_spec(filled, spec_name)
         canonical = map_spec_env_ids(apply_overrides(canonical, overrides))
         canonical["spec_file"] = file
         return load_spec_dict(canonical)

@@ -48,6 +48,34 @@ class RunningStd:
         std = max(np.sqrt(self.m2 / max(self.count, 1)), 1.0)
         return (x / std).clamp(-self.clip, self.clip)
 
+    def state_dict(self) -> dict[str, float]:
+        return {"count": self.count, "mean": self.mean, "m2": self.m2}
+
+    def load_state_dict(self, state: dict[str, float]) -> None:
+        self.count, self.mean, self.m2 = state["count"], state["mean"], state["m2"]
+
+
+class PercentileScale:
+    """DreamerV3's advantage scale (Hafner et al. 2023), the original's normalize_advantages
+    "percentile": each batch moves EMAs of its 5th and 95th percentiles (from 0, decay 0.99),
+    then is divided by max(1, P95 − P5). Not centred, and small advantages stay as they are.
+    """
+
+    def __init__(self, decay: float = 0.99):
+        self.decay, self.p5, self.p95 = decay, 0.0, 0.0
+
+    def __call__(self, advs: torch.Tensor) -> torch.Tensor:
+        p5, p95 = torch.quantile(advs.detach().flatten().float(), advs.new_tensor([0.05, 0.95]).float()).tolist()
+        self.p5 = self.decay * self.p5 + (1 - self.decay) * p5
+        self.p95 = self.decay * self.p95 + (1 - self.decay) * p95
+        return advs / max(1.0, self.p95 - self.p5)
+
+    def state_dict(self) -> dict[str, float]:
+        return {"p5": self.p5, "p95": self.p95}
+
+    def load_state_dict(self, state: dict[str, float]) -> None:
+        self.p5, self.p95 = state["p5"], state["p95"]
+
 
 class ActorCritic(Reinforce):
     class Spec(Reinforce.Spec):
@@ -55,8 +83,9 @@ class ActorCritic(Reinforce):
         num_step_returns: int | None = None
         policy_loss_coef: float = 1.0
         val_loss_coef: float = 1.0
-        # standardised per batch as both generations of the original lab do ("standardize" = true)
-        normalize_advantages: bool | Literal["standardize"] = True
+        # standardised per batch as both generations of the original lab do ("standardize" = true);
+        # "percentile": scaled by PercentileScale (v5)
+        normalize_advantages: bool | Literal["standardize", "percentile"] = True
         normalize_v_targets: bool = False
         symlog: bool = False  # the critic learns symlog(V) (DreamerV3), for large returns
 
@@ -70,6 +99,7 @@ class ActorCritic(Reinforce):
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
         self.train_pd = None
         self.v_norm = RunningStd() if a.normalize_v_targets else None
+        self.adv_scale = PercentileScale() if a.normalize_advantages == "percentile" else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
         self._set_rollout(a.num_step_returns or a.training_frequency)
 
@@ -145,11 +175,16 @@ class ActorCritic(Reinforce):
         v_targets = math_util.calc_nstep_returns(r, term, trunc, next_v, a.gamma)
         return v_targets - v_preds, v_targets
 
+    def normalize_advs(self, advs: torch.Tensor) -> torch.Tensor:
+        """The batch's advantages as normalize_advantages says: standardised, percentile-scaled or raw."""
+        if self.adv_scale is not None:
+            return self.adv_scale(advs)
+        return math_util.standardize(advs) if self.algorithm_spec.normalize_advantages else advs
+
     def calc_policy_loss(self, pd, actions: torch.Tensor, advs: torch.Tensor) -> torch.Tensor:
         """−policy_loss_coef · E[A log π(a|s)] − β H[π] (book eq. 6.13, with the entropy bonus)."""
         a = self.algorithm_spec
-        if a.normalize_advantages:
-            advs = math_util.standardize(advs)
+        advs = self.normalize_advs(advs)
         return -a.policy_loss_coef * (pd.log_prob(actions) * advs).mean() - self.entropy_bonus(pd)
 
     def calc_val_loss(self, raw_v: torch.Tensor, v_targets: torch.Tensor) -> torch.Tensor:
@@ -161,6 +196,16 @@ class ActorCritic(Reinforce):
             self.v_norm.update(v_targets)
             raw_v, v_targets = self.v_norm.normalize(raw_v), self.v_norm.normalize(v_targets)
         return a.val_loss_coef * self.loss_fn(raw_v, v_targets)
+
+    def state_dict(self) -> dict:
+        """Also the running statistics of the value-target and advantage normalisers."""
+        stats = {k: getattr(self, k).state_dict() for k in ("v_norm", "adv_scale") if getattr(self, k)}
+        return {**super().state_dict(), "normalizers": stats}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        for k, v in state.get("normalizers", {}).items():  # none in checkpoints of older runs
+            getattr(self, k).load_state_dict(v)
 
     def sample(self) -> dict[str, torch.Tensor]:
         """The on-policy batch, (T, num_envs, ...) tensors."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -54,11 +55,15 @@ class Algorithm(ABC):
         self.loss = NAN
         self.grad_norm = NAN
 
-    def add_net(self, name: str, net_spec, in_dim, out_dim) -> torch.nn.Module:
-        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler."""
+    def add_net(self, name: str, net_spec, in_dim, out_dim,
+                prepare: Callable[[torch.nn.Module], None] | None = None) -> torch.nn.Module:
+        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler;
+        `prepare` changes the net's layers (e.g. spectral norm) before the optimiser sees them."""
         from slm_lab.agent.net import NETS, net_util
 
         net = NETS[net_spec.type](net_spec, in_dim, out_dim)
+        if prepare is not None:
+            prepare(net)
         if self.global_nets is None:
             optim = net_util.get_optim(net, net_spec.optim_spec)
         else:

@@ -24,8 +24,8 @@ class CrossQ(SoftActorCritic):
 
     def _init_critics(self, critic_spec, env) -> None:
         in_dim, out_dim = self._critic_dims(env)
-        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim)
-        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim)
+        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, self.prepare_critic)
+        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, self.prepare_critic)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
 
     def target_pairs(self) -> list:
@@ -60,7 +60,7 @@ class CrossQ(SoftActorCritic):
         else:
             v_next = q_next - self.alpha * next_log_prob
         y = calc_q_targets(batch["rewards"], batch["terminateds"], v_next, self.algorithm_spec.gamma)
-        return self.q_loss_fn(q1, y), self.q_loss_fn(q2, y)
+        return self.q_losses(q1, q2, y)
 
     def calc_policy_alpha_loss(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         self.q1_net.eval()

@@ -68,14 +68,14 @@ class PPO(ActorCritic):
         return {k: v.reshape(n, *v.shape[advs.dim():]) for k, v in data.items()}
 
     def calc_minibatch_loss(self, mb: dict[str, torch.Tensor],
-                            standardize: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy loss L^CLIP − β H, value loss) of one minibatch; `standardize` False: its
-        advantages are standardised already."""
+                            normalize: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy loss L^CLIP − β H, value loss) of one minibatch; `normalize` False: its
+        advantages are normalised already."""
         a, eps = self.algorithm_spec, self.clip_eps.val
         pdparam, raw_v = self.forward(mb["states"])
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
-        # standardised per minibatch, as baselines and SB3 do
-        advs = math_util.standardize(mb["advs"]) if a.normalize_advantages and standardize else mb["advs"]
+        # normalised per minibatch, as baselines and SB3 do (and the original's percentile scale)
+        advs = self.normalize_advs(mb["advs"]) if normalize else mb["advs"]
         policy_loss = clip_loss(pd.log_prob(mb["actions"]), mb["old_log_probs"], advs, eps) - self.entropy_bonus(pd)
         if a.clip_vloss or a.clip_val_loss:
             v_targets = math_util.symlog(mb["v_targets"]) if a.symlog else mb["v_targets"]
@@ -91,15 +91,17 @@ class PPO(ActorCritic):
         n = data["advs"].shape[0]
         total, count = torch.zeros(()), 0
         # one minibatch of the whole rollout needs no shuffle (its losses are means), and its
-        # advantages, the same every epoch, are standardised once
+        # advantages, the same every epoch, are standardised once; the percentile scale moves
+        # with every minibatch, as in the original
         whole = a.minibatch_size >= n
-        if whole and a.normalize_advantages:
-            data["advs"] = math_util.standardize(data["advs"])
+        once = whole and self.adv_scale is None
+        if once:
+            data["advs"] = self.normalize_advs(data["advs"])
         for _ in range(a.training_epoch):
             parts = [data] if whole else ({k: v[idx] for k, v in data.items()}
                                           for idx in torch.randperm(n).split(a.minibatch_size))
             for mb in parts:
-                total += self.step_nets(*self.calc_minibatch_loss(mb, standardize=not whole))
+                total += self.step_nets(*self.calc_minibatch_loss(mb, normalize=not once))
                 count += 1
         self.loss = total / count
         return self.loss

@@ -31,6 +31,9 @@ from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.net import NETS, net_util
 from slm_lab.agent.net.optim_step import optim_step
+from slm_lab.lib import logger, math_util
+
+log = logger.get_logger(__name__)
 
 
 def tanh_log_prob(pd: torch.distributions.Distribution, u: torch.Tensor) -> torch.Tensor:
@@ -56,6 +59,30 @@ def calc_alpha_loss(log_alpha: torch.Tensor, log_probs: torch.Tensor, target_ent
     return -(log_alpha.exp() * (log_probs.detach() + target_entropy)).mean()
 
 
+def spectral_norm_penultimate(net: torch.nn.Module) -> None:
+    """Spectral norm on the critic's second-to-last Linear layer (Gogianu et al. 2021), as the
+    original's spectral_norm: it bounds the critic's Lipschitz constant, and sparing the output
+    layer keeps Q free to take any scale. A net with fewer than two Linear layers is left as is."""
+    linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+    if len(linears) < 2:
+        log.warning(f"spectral_norm: {type(net).__name__} has {len(linears)} Linear layer(s), needs 2; not applied")
+        return
+    # the hook-based spectral norm, as the original: unlike torch's parametrizations it pickles,
+    # which Hogwild's spawned workers need
+    torch.nn.utils.spectral_norm(linears[-2])
+
+
+def alpha_optim_spec(optim_spec: dict, alpha_lr: float | None) -> dict:
+    """The actor's optimiser spec, with lr alpha_lr when given (a slower α steadies training)."""
+    return optim_spec if alpha_lr is None else {**optim_spec, "lr": alpha_lr}
+
+
+def symlog_loss(loss_fn, q: torch.Tensor, y: torch.Tensor, symlog: bool) -> torch.Tensor:
+    """loss_fn(Q, y), or loss_fn(symlog Q, symlog y): the original's SAC/CrossQ symlog, which
+    compresses the loss of large Q-values while the critics still output Q itself."""
+    return loss_fn(math_util.symlog(q), math_util.symlog(y)) if symlog else loss_fn(q, y)
+
+
 class SoftActorCritic(Algorithm):
     class Spec(AlgorithmSpec):
         training_start_step: int | None = None  # frames of random actions first (read by Replay)
@@ -63,6 +90,9 @@ class SoftActorCritic(Algorithm):
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
         target_entropy: float | Literal["auto"] = "auto"
         log_alpha_max: float | None = None
+        alpha_lr: float | None = Field(None, gt=0)  # None: the actor's optimiser lr
+        symlog: bool = False  # critics' loss on symlog(Q) and symlog(y) (DreamerV3 compression)
+        spectral_norm: bool = False  # on each critic's penultimate Linear (spectral_norm_penultimate)
 
     # 'auto' H̄ = ratio · log|A|. Christodoulou 2019 uses 0.98; with the paper's sign of J_α that
     # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
@@ -92,14 +122,21 @@ class SoftActorCritic(Algorithm):
             return env.state_dim, env.action_dim
         return int(np.prod(env.state_dim)) + env.action_dim, 1
 
+    @property
+    def prepare_critic(self):
+        """What add_net does to a critic before its optimiser: spectral norm when asked."""
+        return spectral_norm_penultimate if self.algorithm_spec.spectral_norm else None
+
     def _init_critics(self, critic_spec, env) -> None:
         in_dim, out_dim = self._critic_dims(env)
-        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim)
-        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim)
+        self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, self.prepare_critic)
+        self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, self.prepare_critic)
         # not in self.nets (no optimiser); they follow the online nets in update_targets
         self.target_q1_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
         self.target_q2_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
         for net, target in self.target_pairs():
+            if self.prepare_critic is not None:  # the same layers, so that the weights copy
+                self.prepare_critic(target)
             net_util.copy(net, target)
             target.requires_grad_(False)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
@@ -117,7 +154,7 @@ class SoftActorCritic(Algorithm):
             self.target_entropy = -float(env.action_dim)
         self.log_alpha = torch.zeros(1, requires_grad=True)
         self.alpha = self.log_alpha.detach().exp()
-        self.alpha_optim = net_util.get_optim(self.log_alpha, net_spec.optim_spec)
+        self.alpha_optim = net_util.get_optim(self.log_alpha, alpha_optim_spec(net_spec.optim_spec, a.alpha_lr))
 
     # --- acting ---
 
@@ -173,7 +210,11 @@ class SoftActorCritic(Algorithm):
         else:
             unit = (actions - self.action_center) / self.action_scale
             q1, q2 = (self.calc_q(q, states, unit) for q in (self.q1_net, self.q2_net))
-        return self.q_loss_fn(q1, y), self.q_loss_fn(q2, y)
+        return self.q_losses(q1, q2, y)
+
+    def q_losses(self, q1: torch.Tensor, q2: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        symlog = self.algorithm_spec.symlog
+        return symlog_loss(self.q_loss_fn, q1, y, symlog), symlog_loss(self.q_loss_fn, q2, y, symlog)
 
     def calc_policy_alpha_loss(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(J_π, J_α); the critics are read, not trained, by J_π."""

@@ -19,7 +19,11 @@ def make_agent(spec_dict: dict, seed: int = 0) -> Agent:
 
 def learn(spec_dict: dict, seed: int = 0) -> float:
     """Train to max_frame; return the mean return of the last 10 finished episodes."""
-    agent = make_agent(spec_dict, seed)
+    return train_agent(make_agent(spec_dict, seed))
+
+
+def train_agent(agent: Agent) -> float:
+    """`learn` for an agent made already (a test that inspects it afterwards)."""
     env = agent.algorithm.env
     state = env.reset()
     while not env.done:

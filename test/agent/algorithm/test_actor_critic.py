@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from slm_lab.agent.algorithm.actor_critic import RunningStd
+from slm_lab.agent.algorithm.actor_critic import PercentileScale, RunningStd
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
 
 A2C_NET = {"type": "MLPNet", "shared": False, "hid_layers": [64, 64], "hid_layers_activation": "tanh",
@@ -122,3 +122,33 @@ def test_a2c_nstep_episodic_memory_runs():
     ret = learn(cartpole_spec(algorithm, {**A2C_NET, "shared": True}, {"name": "OnPolicyReplay"},
                               max_frame=3000, num_envs=2))
     assert np.isfinite(ret)
+
+
+def test_percentile_scale_by_hand():
+    scale = PercentileScale()
+    advs = 100.0 * torch.arange(11.0)  # 0, 100, ..., 1000: P5 = 50, P95 = 950 (linear interpolation)
+    # EMAs from 0, decay 0.99: P5 0.5, P95 9.5 → divided by max(1, 9) = 9
+    assert torch.allclose(scale(advs), advs / 9.0)
+    # again: P5 0.99·0.5 + 0.5 = 0.995, P95 0.99·9.5 + 9.5 = 18.905 → 17.91
+    assert torch.allclose(scale(advs), advs / 17.91)
+    # advantages whose percentile spread is below 1 are left as they are (not centred either)
+    small = torch.tensor([-0.2, 0.1, 0.3])
+    assert torch.equal(PercentileScale()(small), small)
+
+
+def test_normalizer_statistics_survive_state_dict():
+    spec = cartpole_spec(a2c(lam=0.9, normalize_advantages="percentile", normalize_v_targets=True), A2C_NET,
+                         max_frame=100)
+    trained, fresh = make_agent(spec).algorithm, make_agent(spec).algorithm
+    trained.adv_scale(100.0 * torch.arange(11.0))
+    trained.v_norm.update(torch.tensor([1.0, 5.0, 9.0]))
+    fresh.load_state_dict(trained.state_dict())
+    assert (fresh.adv_scale.p5, fresh.adv_scale.p95) == pytest.approx((0.5, 9.5))
+    assert (fresh.v_norm.count, fresh.v_norm.mean, fresh.v_norm.m2) == (3, 5.0, 32.0)
+
+
+def test_a2c_percentile_advantages_scale_the_batch():
+    alg = make_agent(cartpole_spec(a2c(lam=0.9, normalize_advantages="percentile"), A2C_NET,
+                                   max_frame=100)).algorithm
+    advs = 100.0 * torch.arange(11.0)
+    assert torch.allclose(alg.normalize_advs(advs), advs / 9.0)

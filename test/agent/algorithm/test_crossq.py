@@ -2,7 +2,7 @@ import copy
 
 import torch
 
-from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
 
 ARC = {"modules": {"body": {"Sequential": [{"LazyLinear": {"out_features": 64}},
                                              {"LazyBatchRenorm1d": {"momentum": 0.01, "warmup_steps": 100000}},
@@ -34,3 +34,16 @@ def test_crossq_has_no_target_nets_and_one_joint_forward():
 
 def test_crossq_learns_discrete_cartpole():
     assert learn(spec(max_frame=8000), seed=0) >= 50  # random play scores about 22
+
+
+def test_crossq_symlog_and_spectral_norm_train():
+    d = spec(max_frame=700)
+    d["agent"]["algorithm"].update(symlog=True, spectral_norm=True, alpha_lr=3e-5)
+    d["agent"]["critic_net"] = {"type": "MLPNet", "hid_layers": [64, 64], "optim_spec": {"name": "Adam", "lr": 1e-3}}
+    agent = make_agent(d)
+    train_agent(agent)
+    alg = agent.algorithm
+    assert [hasattr(m, "weight_orig") for m in alg.q1_net.modules() if isinstance(m, torch.nn.Linear)] == \
+        [False, True, False]
+    assert alg.alpha_optim.param_groups[0]["lr"] == 3e-5
+    assert alg.clock.opt_step > 0 and torch.isfinite(alg.loss)

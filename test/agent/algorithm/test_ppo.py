@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from slm_lab.agent.algorithm.ppo import clip_loss, clipped_val_loss
-from test.agent.algorithm.learning import cartpole_spec, learn
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
 
 
 def test_clip_loss_four_samples_by_hand():
@@ -64,10 +64,19 @@ def test_ppo_needs_batch_memory():
         learn(cartpole_spec(algorithm, PPO_NET, memory={"name": "OnPolicyReplay"}, max_frame=100))
 
 
+def collect_rollout(agent) -> None:
+    """Step the env until the memory holds one rollout (training is due)."""
+    env = agent.algorithm.env
+    state = env.reset()
+    while not agent.memory.ready:
+        action = agent.act(state)
+        next_state, reward, term, trunc, info = env.step(action)
+        agent.memory.update(state, action, reward, info["final_obs"], term, trunc)
+        state = next_state
+
+
 def test_ppo_logs_the_entropy_of_its_last_minibatch_at_zero_coefficient():
     """β = 0 keeps the entropy out of the loss, but the logs still get it (of the last minibatch)."""
-    from test.agent.algorithm.learning import make_agent
-
     algorithm = {"name": "PPO", "time_horizon": 4, "minibatch_size": 8, "training_epoch": 2,
                  "clip_eps_spec": {"name": "no_decay", "start_val": 0.2},
                  "entropy_coef_spec": {"name": "no_decay", "start_val": 0.0}}
@@ -75,16 +84,31 @@ def test_ppo_logs_the_entropy_of_its_last_minibatch_at_zero_coefficient():
     assert math.isnan(agent.algorithm.metrics()["entropy"])  # nothing trained yet
     for p in agent.algorithm.net.parameters():
         torch.nn.init.zeros_(p)  # logits 0 before training: H = log 2
-    env = agent.algorithm.env
-    state = env.reset()
-    while not agent.memory.ready:  # one rollout: 4 steps of 4 envs, two minibatches of 8 per epoch
-        action = agent.act(state)
-        next_state, reward, term, trunc, info = env.step(action)
-        agent.memory.update(state, action, reward, info["final_obs"], term, trunc)
-        state = next_state
+    collect_rollout(agent)  # 4 steps of 4 envs, two minibatches of 8 per epoch
     agent.algorithm.train()
     pd = agent.algorithm.train_pd
     assert pd.logits.shape[0] == 8  # the last minibatch's policy, before its optimiser step
     # three Adam steps moved the zero net away from uniform, so H < log 2, but barely
     entropy = agent.algorithm.metrics()["entropy"]
     assert entropy == pytest.approx(float(pd.entropy().mean().detach())) and 0.68 < entropy < math.log(2)
+
+
+@pytest.mark.parametrize("minibatch_size, calls", [(64, 3), (4, 12)])
+def test_ppo_percentile_scale_moves_with_every_minibatch(monkeypatch, minibatch_size, calls):
+    """As in the original, the scale's EMAs take every minibatch of every epoch, also when one
+    minibatch is the whole rollout (whose standardisation would be done once)."""
+    from slm_lab.agent.algorithm.actor_critic import PercentileScale
+
+    seen, original = [], PercentileScale.__call__
+
+    def counted(self, advs):
+        seen.append(advs.numel())
+        return original(self, advs)
+
+    monkeypatch.setattr(PercentileScale, "__call__", counted)
+    algorithm = {"name": "PPO", "time_horizon": 4, "minibatch_size": minibatch_size, "training_epoch": 3,
+                 "normalize_advantages": "percentile", "clip_eps_spec": {"name": "no_decay", "start_val": 0.2}}
+    agent = make_agent(cartpole_spec(algorithm, PPO_NET, max_frame=1000))
+    collect_rollout(agent)  # 4 steps × 4 envs: 1 minibatch of 16 or 4 of 4 per epoch
+    agent.algorithm.train()
+    assert len(seen) == calls and sum(seen) == 16 * 3

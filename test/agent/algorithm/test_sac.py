@@ -1,11 +1,12 @@
 import math
+from multiprocessing.reduction import ForkingPickler
 
 import pytest
 import torch
 from torch import distributions as D
 
-from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, tanh_log_prob
-from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
+from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, symlog_loss, tanh_log_prob
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
 
 
 def test_q_target_bootstraps_unless_terminated():
@@ -64,3 +65,43 @@ def test_sac_learns_discrete_cartpole():
     algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "gamma": 0.99,
                  "training_start_step": 500, "training_iter": 1}
     assert learn(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=8000), seed=0) >= 100
+
+
+def test_symlog_loss_by_hand():
+    mse = torch.nn.MSELoss()
+    q, y = torch.tensor([math.e - 1, 0.0]), torch.tensor([0.0, 1 - math.e])
+    # plain: ((e − 1)² + (e − 1)²) / 2 = 2.952492; symlog: symlog q = [1, 0], symlog y = [0, −1] → 1
+    assert symlog_loss(mse, q, y, symlog=False).item() == pytest.approx((math.e - 1) ** 2, rel=1e-6)
+    assert symlog_loss(mse, q, y, symlog=True).item() == pytest.approx(1.0, rel=1e-6)
+
+
+@pytest.mark.parametrize("alpha_lr, lr", [(None, 1e-3), (3e-5, 3e-5)])
+def test_alpha_lr_sets_the_alpha_optimiser_lr(alpha_lr, lr):
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "alpha_lr": alpha_lr}
+    alg = make_agent(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=100)).algorithm
+    assert alg.alpha_optim.param_groups[0]["lr"] == lr
+    assert alg.optims["net"].param_groups[0]["lr"] == 1e-3  # the actor keeps its own
+
+
+def test_spectral_norm_on_each_critics_penultimate_linear():
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "spectral_norm": True,
+                 "training_start_step": 64}
+    alg = make_agent(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=100)).algorithm
+    for net in (alg.q1_net, alg.q2_net, alg.target_q1_net, alg.target_q2_net):
+        linears = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+        # 4 → 64 → 64 → 2 actions: only the 64 → 64 layer is normalised
+        assert [hasattr(m, "weight_orig") for m in linears] == [False, True, False]
+        ForkingPickler.dumps(net)  # Hogwild's spawned workers get the fresh nets pickled
+    assert not any(hasattr(m, "weight_orig") for m in alg.net.modules())  # the actor is left alone
+    layer = [m for m in alg.q1_net.modules() if isinstance(m, torch.nn.Linear)][1]
+    for _ in range(50):  # each training forward is one power iteration towards the top singular value
+        alg.q1_net(torch.randn(8, 4))
+    assert torch.linalg.matrix_norm(layer.weight.detach(), ord=2).item() == pytest.approx(1.0, abs=1e-3)
+
+
+def test_sac_with_symlog_and_spectral_norm_trains():
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "spectral_norm": True,
+                 "symlog": True, "alpha_lr": 1e-4, "training_start_step": 64, "training_iter": 1}
+    agent = make_agent(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=400))
+    train_agent(agent)
+    assert agent.algorithm.clock.opt_step > 0 and torch.isfinite(agent.algorithm.loss)

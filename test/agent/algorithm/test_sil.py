@@ -2,6 +2,7 @@ import pytest
 import torch
 
 from slm_lab.agent.algorithm.sil import sil_losses
+from slm_lab.spec import load_spec_dict
 from test.agent.algorithm.learning import cartpole_spec, learn
 
 
@@ -37,3 +38,13 @@ def test_sil_on_episodic_memory_learns():
     memory = {**SIL_MEMORY, "name": "OnPolicyReplay"}
     assert learn(cartpole_spec(algorithm, {**NET, "shared": True}, memory, max_frame=15000, num_envs=1),
                  seed=0) >= 50
+
+
+def test_sil_keys_are_legacy_only_where_the_algorithm_lacks_them():
+    """The book's lunar "ppo_sil" specs name PPO with SIL's keys: the original's PPO never read
+    them, so they are dropped there; SIL reads them."""
+    keys = {"sil_policy_loss_coef": 0.5, "sil_val_loss_coef": 0.1, "training_batch_iter": 3}
+    sil = load_spec_dict(cartpole_spec({"name": "SIL", **keys}, NET, SIL_MEMORY))
+    assert (sil.agent.algorithm.sil_policy_loss_coef, sil.agent.algorithm.training_batch_iter) == (0.5, 3)
+    ppo = load_spec_dict(cartpole_spec({"name": "PPO", **keys}, NET))
+    assert not any(hasattr(ppo.agent.algorithm, k) for k in keys)
