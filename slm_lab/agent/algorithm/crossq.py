@@ -61,7 +61,7 @@ class CrossQ(SoftActorCritic):
         else:
             v_next = q_next - self.alpha * next_log_prob
         y = calc_q_targets(batch["rewards"], batch["terminateds"], v_next, self.algorithm_spec.gamma)
-        return self.q_loss_fn(q1, y), self.q_loss_fn(q2, y)
+        return self.q_losses(q1, q2, y)
 
     def calc_policy_alpha_loss(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         self.q1_net.eval()
