@@ -34,6 +34,8 @@ LEGACY_KEYS = {
     "agent.net.lr_scheduler_spec.seq_len": "not an lr scheduler argument; net.seq_len is the RecurrentNet's",
     "agent.net.lr_scheduler_spec.rnn_hidden_size":
         "not an lr scheduler argument; net.rnn_hidden_size is the RecurrentNet's",
+    # the book's ddqn_lunar_search nests its searched key in an "agent" inside the agent
+    "agent.agent.training_batch_iter": "the key sits one 'agent' too deep; agent.algorithm's is the read one",
     # the book's Ray search read it as GPUs per session (train runs never did); v5 never reads it
     "meta.num_gpus": "search trial resources are meta.search_resources here",
 }
