@@ -18,9 +18,11 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab run                      # the demo: PPO learns CartPole in about a minute\n\n"
     "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
     "  slm-lab run benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
-    "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set max_frame=50000\n\n"
+    "  slm-lab run my_spec.yaml my_ppo train --set env=CartPole-v1 --set env.max_frame=50000\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train@latest       # resume the newest run of SPEC_NAME\n\n"
-    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --record\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME enjoy@latest --record   # play its best checkpoint greedily\n\n"
+    "  slm-lab validate SPEC_FILE [SPEC_NAME]            # check specs without running them\n\n"
+    "  slm-lab show SPEC_FILE SPEC_NAME                  # the spec with every default filled in\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME search [--ray-address HOST:PORT]   # Ray Tune experiment\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME dev --set env.max_frame=2000   # a quick check of a spec\n\n"
     "  slm-lab plot data/RUN_A data/RUN_B --out compare.png   # overlay trial curves\n\n"
@@ -28,32 +30,53 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, help=(
     "  slm-lab benchmark                      # finished train runs under data/ → docs/BENCHMARKS.md"))
 
 
+def _version(value: bool) -> None:
+    if value:
+        import slm_lab
+
+        typer.echo(f"slm-lab {slm_lab.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the lab's version and exit")) -> None:
+    """The commands below; `slm-lab --version` prints the version."""
+
+
 @app.command(help=(
     "Run SPEC_NAME from SPEC_FILE in MODE (default train). No arguments: the demo.\n\n"
-    "Modes: dev | train | search | train@{run_dir|latest} | enjoy@{session_spec_file} | "
-    "eval@{session_spec_file} (see MODE below).\n\n"
+    "Modes: dev | train | search | train@{run_dir|latest} | enjoy@{run_dir|latest|session_spec_file} | "
+    "eval@{run_dir|latest|session_spec_file} (see MODE below).\n\n"
     "Examples:\n\n"
     "  slm-lab run slm_lab/spec/benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole train\n\n"
     "  python run_lab.py benchmark/reinforce/reinforce_cartpole.json reinforce_cartpole dev\n\n"
     "  slm-lab run my_spec.yaml my_spec train --set env=CartPole-v1\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train --set env.max_frame=20000 --set meta.max_session=1\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME search --ray-address HEAD_IP:6379\n\n"
-    "  slm-lab run SPEC_FILE SPEC_NAME train@latest\n\n"
-    "  slm-lab run data/RUN/NAME_t0_spec.json NAME enjoy@NAME_t0_s0 --episodes 3 --record\n\n"
-    "  slm-lab run data/RUN/NAME_t0_spec.json NAME eval@NAME_t0_s0 --episodes 10"))
+    "  slm-lab run SPEC_FILE SPEC_NAME train@latest --set env.max_frame=200000   # resume, train on\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME enjoy@latest --episodes 3 --record\n\n"
+    "  slm-lab run data/RUN/NAME_t0_spec.json NAME eval@NAME_t0_s1 --episodes 10 --stochastic"))
 def run(
     spec_file: str = typer.Argument(None, help="JSON or YAML spec file: a path, or relative to slm_lab/spec/"),
     spec_name: str = typer.Argument(None, help="name of the spec inside the file"),
     mode: str = typer.Argument("train", help=(
         "dev (1 session, ≤10k frames, verbose), train (one Trial), search (an Experiment of trials "
-        "on Ray Tune), train@{run_dir|latest} (resume, "
-        "possibly to a larger max_frame), enjoy@{session_spec_file} (replay the best checkpoint), "
-        "eval@{session_spec_file} (score the best checkpoint over --episodes)")),
+        "on Ray Tune), train@{run_dir|latest} (resume from the run's own spec, possibly with a larger "
+        "--set env.max_frame), enjoy@{run_dir|latest|session_spec_file} (play the best checkpoint of "
+        "a session, session 0 of a run folder), eval@{...} (score it over --episodes)")),
     sets: list[str] = typer.Option([], "--set", "-s", help=(
         "--set var=value fills ${var} in the spec; a dotted key sets that spec key, e.g. "
-        "--set env.max_frame=20000 --set meta.max_session=1 (repeatable)")),
+        "--set env.max_frame=20000 --set meta.max_session=1 (repeatable); a key that is neither "
+        "is an error")),
     episodes: int = typer.Option(5, help="enjoy@ / eval@: episodes to play"),
     record: bool = typer.Option(False, "--record", help="enjoy@: write an MP4 video beside the session spec"),
+    stochastic: bool = typer.Option(False, "--stochastic", help=(
+        "enjoy@ / eval@: sample actions from the agent's action policy, as in training, instead of "
+        "playing the greedy (best-rated) action")),
+    use_spec_file: bool = typer.Option(False, "--use-spec-file", help=(
+        "train@: resume with SPEC_FILE as it is now (plus the run's --set values) instead of the "
+        "spec the run recorded")),
     ray_address: str = typer.Option(None, "--ray-address", envvar="RAY_ADDRESS", help=(
         "search: run on the Ray cluster at this address (e.g. 10.0.0.5:6379) instead of in-process")),
 ) -> None:
@@ -65,7 +88,35 @@ def run(
     from slm_lab.experiment.lab import run_lab
 
     run_lab(spec_file, spec_name, mode, _parse_sets(sets), episodes=episodes, record=record,
-            ray_address=ray_address)
+            ray_address=ray_address, stochastic=stochastic, use_spec_file=use_spec_file)
+
+
+@app.command(help=(
+    "Check SPEC_NAME of SPEC_FILE (every spec of the file without SPEC_NAME) as `run` would before "
+    "it starts, env and agent built once, without running anything. Exit 2 if one is bad."))
+def validate(
+    spec_file: str = typer.Argument(..., help="JSON or YAML spec file"),
+    spec_name: str = typer.Argument(None, help="one spec of the file (default: all of them)"),
+    sets: list[str] = typer.Option([], "--set", "-s", help="as for run (repeatable)"),
+) -> None:
+    from slm_lab.experiment.check import validate_specs
+
+    bad = validate_specs(spec_file, spec_name, _parse_sets(sets))
+    if bad:
+        raise LabError(f"{bad} spec(s) of {spec_file} are bad (above)")
+
+
+@app.command(help="Print SPEC_NAME of SPEC_FILE as the lab runs it: normalised, every default filled in (JSON).")
+def show(
+    spec_file: str = typer.Argument(..., help="JSON or YAML spec file"),
+    spec_name: str = typer.Argument(..., help="the spec's name in the file"),
+    sets: list[str] = typer.Option([], "--set", "-s", help="as for run (repeatable)"),
+) -> None:
+    import json
+
+    from slm_lab.spec import load_spec, spec_to_dict
+
+    typer.echo(json.dumps(spec_to_dict(load_spec(spec_file, spec_name, _parse_sets(sets))), indent=2))
 
 
 @app.command(help="Overlay the mean return curves (total_reward_ma) of every trial of the run folders in one PNG.")

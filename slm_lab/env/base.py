@@ -122,9 +122,11 @@ def import_env_module(module_name: str, name: str) -> ModuleType:
         sys.path.append(cwd)
     try:
         return importlib.import_module(module_name)
-    except ImportError as err:
-        raise LabError(f"env '{name}': cannot import module {module_name} ({err}); the working "
-                       f"directory is {cwd}") from err
+    except Exception as err:  # noqa: BLE001 - a module that fails as it runs cannot be imported either
+        pythonpath = os.environ.get("PYTHONPATH") or "unset"
+        raise LabError(f"env '{name}': cannot import module {module_name} ({type(err).__name__}: {err}); "
+                       f"the working directory is {cwd} and PYTHONPATH is {pythonpath}: run from the "
+                       f"folder that holds the module, or add that folder to PYTHONPATH") from err
 
 
 def resolve_env(name: str) -> tuple[type[gym.Env] | None, str | None]:

@@ -44,12 +44,13 @@ def save(path: Path, session_state: dict, agent, env, with_memory: bool) -> None
     util.atomic_torch_save(state, path)
 
 
-def load(path: Path) -> dict:
-    """Read a checkpoint written by `save`; a missing or corrupt file is a LabError."""
+def load(path: Path, mmap: bool = False) -> dict:
+    """Read a checkpoint written by `save`; a missing or corrupt file is a LabError. `mmap` maps the
+    tensors instead of reading them, for a look at the session state of a large checkpoint."""
     if not path.exists():
         raise LabError(f"no checkpoint to resume from: {path} does not exist")
     try:
-        return torch.load(path, weights_only=True)
+        return torch.load(path, weights_only=True, mmap=mmap)
     except Exception as err:  # noqa: BLE001 - any unreadable file means the same to the user
         raise LabError(f"checkpoint {path} is corrupt or unreadable ({err.__class__.__name__}: {err})") from err
 

@@ -241,7 +241,7 @@ class Trial:
 
     def run(self) -> dict:
         spec_dict = spec_to_dict(self.spec)
-        seeds = self._recorded_seeds() if self.resume else \
+        seeds = recorded_seeds(self.run_dir, self.prename, self.spec.meta.max_session) if self.resume else \
             [self.seed + s for s in range(self.spec.meta.max_session)]
         self.run_dir.write_spec(self.spec.name, spec_dict, self.prename, seeds=seeds, trial=self.trial)
         if self.spec.meta.distributed:  # the original lab's split: the workers share the frame budget
@@ -262,16 +262,6 @@ class Trial:
                 f"{self.prename}: every session crashed, first with {first.__class__.__name__}: "
                 f"{first}; see {self.run_dir.root / 'log'}")
         return self._analyse(done)
-
-    def _recorded_seeds(self) -> list[int]:
-        path = self.run_dir.path("", f"{self.prename}_spec.json")
-        if not path.exists():
-            raise LabError(f"cannot resume: {path} is missing, so {self.run_dir.root} is not a run folder")
-        seeds = util.read_json(path)["_run"]["seeds"]
-        if len(seeds) != self.spec.meta.max_session:
-            raise LabError(f"cannot resume {self.run_dir.root}: it has {len(seeds)} sessions, the spec "
-                           f"asks for meta.max_session {self.spec.meta.max_session}")
-        return seeds
 
     def _run_sessions(self, spec_dict: dict, seeds: list[int]) -> dict[int, dict | Exception]:
         args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed, self.resume)
@@ -339,6 +329,18 @@ class Trial:
         plot.plot_trial(dfs, self.run_dir.path("graph", graph), title)
         util.atomic_copy(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
         return metrics
+
+
+def recorded_seeds(run_dir: RunDir, prename: str, max_session: int) -> list[int]:
+    """The session seeds a trial recorded in its spec file, one per session `max_session` asks for."""
+    path = run_dir.path("", f"{prename}_spec.json")
+    if not path.exists():
+        raise LabError(f"cannot resume: {path} is missing, so {run_dir.root} is not a run folder")
+    seeds = util.read_json(path)["_run"]["seeds"]
+    if len(seeds) != max_session:
+        raise LabError(f"cannot resume {run_dir.root}: it ran {len(seeds)} session(s) and the spec asks for "
+                       f"meta.max_session {max_session}; resume with --set meta.max_session={len(seeds)}")
+    return seeds
 
 
 def _session_worker(send, *args, on_eval=None, global_nets=None) -> None:

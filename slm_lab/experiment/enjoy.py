@@ -1,4 +1,5 @@
-"""`enjoy@` and `eval@`: play a trained session's best checkpoint without training."""
+"""`enjoy@` and `eval@`: play a trained session's best checkpoint without training, greedily unless
+asked to sample (`--stochastic`)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from slm_lab.agent.agent import Agent
+from slm_lab.agent.greedy import GreedyActor
 from slm_lab.env import Env, make_env
 from slm_lab.experiment import checkpoint
 from slm_lab.experiment.evaluate import EVAL_SEED_OFFSET, run_episodes
@@ -16,6 +18,9 @@ from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
 from slm_lab.lib.error import LabError
 from slm_lab.spec import Spec
+
+
+CHECKPOINTS = {"best": "_ckpt-best", "last": ""}  # model files: the best eval checkpoint's, the last one's
 
 
 def session_spec_path(mode: str, spec_file: str) -> Path:
@@ -27,11 +32,13 @@ def session_spec_path(mode: str, spec_file: str) -> Path:
     raise LabError(f"{mode}: no session spec file {target} (nor {target}_spec.json beside {spec_file})")
 
 
-def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool) -> list[float]:
+def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool, stochastic: bool = False) -> list[float]:
     """Play `episodes` episodes, print their returns, and with `record` write an MP4."""
     run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
-    agent, env = _trained_agent(spec, run_dir, prename, num_envs=1, render=record)
-    returns, frames = run_episodes(agent, env, episodes, render=record)
+    agent, env = trained_agent(spec, run_dir, prename, num_envs=1, render=record)
+    actor, how = _actor(agent, stochastic)
+    print(f"{prename}: playing the best checkpoint {how}")
+    returns, frames = run_episodes(actor, env, episodes, render=record)
     for i, ret in enumerate(returns):
         print(f"{prename} episode {i}: return {ret:.2f}")
     print(f"{prename}: mean return {np.mean(returns):.2f} over {episodes} episodes")
@@ -43,31 +50,46 @@ def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool) -> list[floa
     return returns
 
 
-def evaluate(spec: Spec, spec_path: Path, episodes: int) -> dict:
+def evaluate(spec: Spec, spec_path: Path, episodes: int, stochastic: bool = False) -> dict:
     """Score the best checkpoint over `episodes` fresh episodes into info/{prename}_eval_metrics.json."""
     run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
-    agent, env = _trained_agent(spec, run_dir, prename, num_envs=spec.env.num_envs, render=False)
-    returns = np.array(run_episodes(agent, env, episodes)[0])
+    agent, env = trained_agent(spec, run_dir, prename, num_envs=spec.env.num_envs, render=False)
+    actor, how = _actor(agent, stochastic)
+    returns = np.array(run_episodes(actor, env, episodes)[0])
     env.close()
-    metrics = {"episodes": episodes, "mean_return": returns.mean(), "std_return": returns.std(),
+    metrics = {"episodes": episodes, "greedy": isinstance(actor, GreedyActor),
+               "mean_return": returns.mean(), "std_return": returns.std(),
                "min_return": returns.min(), "max_return": returns.max(),
                "strength": returns.mean() - get_random_baseline(env.name)}
     path = run_dir.path("info", f"{prename}_eval_metrics.json")
     util.atomic_write_json(path, metrics)
     print(f"{prename}: mean return {metrics['mean_return']:.2f} ± {metrics['std_return']:.2f} over "
-          f"{episodes} episodes → {path}")
+          f"{episodes} episodes, played {how} → {path}")
     return metrics
 
 
-def _trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, render: bool) -> tuple[Agent, Env]:
-    """The best checkpoint's agent on a fresh env, set to act as its training left it."""
+def _actor(agent: Agent, stochastic: bool) -> tuple[Agent | GreedyActor, str]:
+    """What plays: the greedy policy by default, else the agent's own action policy; and how, in words."""
+    if stochastic:
+        return agent, f"stochastically (its action policy '{agent.algorithm.algorithm_spec.action_policy}')"
+    if not agent.algorithm.nets:
+        return agent, f"as it acts ({agent.algorithm.algorithm_spec.name} has no policy net to be greedy with)"
+    return GreedyActor(agent.algorithm).eval(), "greedily (the best-rated action; --stochastic samples instead)"
+
+
+def trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, render: bool = False,
+                  checkpoint_name: str = "best") -> tuple[Agent, Env]:
+    """The agent of a checkpoint ("best", or "last": the latest eval checkpoint's model files) on a
+    fresh env, set to act as its training left it."""
+    if checkpoint_name not in CHECKPOINTS:
+        raise LabError(f"checkpoint '{checkpoint_name}': expected one of {', '.join(CHECKPOINTS)}")
     trained_num_envs = spec.env.num_envs
     spec = spec.model_copy(deep=True)
     spec.env.num_envs = num_envs
     env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None,
                    training=False)
     agent = Agent(spec, env)
-    prepath = str(run_dir.path("model", f"{prename}_ckpt-best"))
+    prepath = str(run_dir.path("model", f"{prename}{CHECKPOINTS[checkpoint_name]}"))
     try:
         agent.load(prepath)
     except FileNotFoundError as err:

@@ -1,41 +1,80 @@
-"""Lab modes (DESIGN.md §3): what `slm-lab run SPEC_FILE SPEC_NAME MODE` does."""
+"""Lab modes (DESIGN.md §3): what `slm-lab run SPEC_FILE SPEC_NAME MODE` does.
+
+Everything a spec can be checked for is checked before its run folder is made: the spec itself
+(slm_lab/spec), then its env and agent, built once (preflight.check_runnable).
+"""
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+from slm_lab.experiment import resume
 from slm_lab.experiment.control import Trial
+from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.lib import logger
+from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
 from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
 DATA_DIR = Path("data")
-ALL_MODES = "dev, train, search, train@{run_dir|latest}, enjoy@{session_spec_file}, eval@{session_spec_file}"
+ALL_MODES = ("dev, train, search, train@{run_dir|latest}, enjoy@{run_dir|latest|session_spec_file}, "
+             "eval@{run_dir|latest|session_spec_file}")
 
 
-def run_lab(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None = None,
-            episodes: int = 5, record: bool = False, ray_address: str | None = None):
+@dataclass
+class Run:
+    """What one run of a spec gave: the spec it ran, its run folder and its result (trial
+    metrics; search: the experiment dataframe; enjoy: the episode returns; eval: eval metrics)."""
+
+    spec: Spec
+    run_dir: RunDir
+    result: Any
+
+
+def run_lab(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict[str, Any] | None = None,
+            **options):
     """Run one spec in `mode`; returns the trial's metrics (enjoy: the episode returns; search:
-    the experiment dataframe). `ray_address`: search on that Ray cluster instead of in-process.
+    the experiment dataframe). `options`: those of `run_specs`.
 
     A book spec with `spec_params` runs once per combination of its lists (one per env of
     `${env}`), one after another, unless `--set` fills them; then a list of results is returned.
     """
+    runs = run_specs(spec_file, spec_name, mode, sets, **options)
+    return [r.result for r in runs] if len(runs) > 1 else runs[0].result
+
+
+def run_specs(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict[str, Any] | None = None,
+              episodes: int = 5, record: bool = False, ray_address: str | None = None,
+              stochastic: bool = False, use_spec_file: bool = False, data_dir: Path | None = None) -> list[Run]:
+    """The runs of `mode` (one, or one per `spec_params` combination), each a `Run`.
+
+    `spec_file`: a path, or a dict of spec name → spec built in code. `ray_address`: search on
+    that Ray cluster instead of in-process. `stochastic`: enjoy@ / eval@ sample actions instead
+    of playing greedily. `use_spec_file`: train@ re-reads `spec_file` instead of the run's own spec.
+    `data_dir`: the folder of run folders (default DATA_DIR).
+    """
     _check_mode(mode)
-    if mode in ("dev", "train", "search"):
-        runs = fan_out_sets(spec_file, spec_name, sets)
-        if len(runs) > 1:
-            fans = [{k: v for k, v in r.items() if k not in (sets or {})} for r in runs]
-            log.info(f"{spec_name}: spec_params gives {len(runs)} runs, one after another: {fans}")
-            return [_run_one(spec_file, spec_name, mode, r, episodes, record, ray_address) for r in runs]
-    return _run_one(spec_file, spec_name, mode, sets, episodes, record, ray_address)
+    data_dir = data_dir or DATA_DIR
+    if mode.startswith("train@"):
+        target = mode.removeprefix("train@")
+        return [_resume(resume.find_run_dir(spec_name, target, data_dir), spec_name, sets,
+                        spec_file if use_spec_file else None)]
+    if mode.startswith(("enjoy@", "eval@")):
+        return [_play(spec_file, spec_name, mode, sets, episodes, record, stochastic, data_dir)]
+    runs = fan_out_sets(spec_file, spec_name, sets)
+    if len(runs) > 1:
+        fans = [{k: v for k, v in r.items() if k not in (sets or {})} for r in runs]
+        log.info(f"{spec_name}: spec_params gives {len(runs)} runs, one after another: {fans}")
+    return [_run_new(spec_file, spec_name, mode, r, ray_address, data_dir) for r in runs]
 
 
-def _run_one(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | None, episodes: int,
-             record: bool, ray_address: str | None):
+def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | None,
+             ray_address: str | None, data_dir: Path) -> Run:
     spec = load_spec(spec_file, spec_name, sets)
     if mode == "search":
         if not spec.search:  # before the run folder exists: bad input writes nothing
@@ -43,23 +82,54 @@ def _run_one(spec_file: str, spec_name: str, mode: str, sets: dict[str, str] | N
         from slm_lab.experiment.search import check_search
 
         check_search(spec)
-        return _search(spec, _create_run_dir(spec.name), sets, ray_address)
-    if mode.startswith(("enjoy@", "eval@")):
-        from slm_lab.experiment import enjoy
-
-        spec_path = enjoy.session_spec_path(mode, spec_file)
-        if mode.startswith("eval@"):
-            return enjoy.evaluate(spec, spec_path, episodes)
-        return enjoy.enjoy(spec, spec_path, episodes, record)
-    if mode.startswith("train@"):
-        return _train(spec, find_run_dir(spec.name, mode.removeprefix("train@")), mode, sets, resume=True)
+        check_runnable(spec)
+        run_dir = _create_run_dir(spec.name, data_dir)
+        return Run(spec, run_dir, _search(spec, run_dir, sets, ray_address))
     if mode == "dev":
         spec = dev_spec(spec)
-    return _train(spec, _create_run_dir(spec.name), mode, sets)
+    check_runnable(spec)
+    run_dir = _create_run_dir(spec.name, data_dir)
+    return Run(spec, run_dir, _train(spec, run_dir, mode, sets))
+
+
+def _resume(run_dir: RunDir, spec_name: str, sets: dict | None, spec_file: str | Path | dict | None) -> Run:
+    """train@: continue every session from its checkpoint, up to the spec's max_frame."""
+    spec = resume.resumed_spec(run_dir, spec_name, sets, spec_file)
+    frames = resume.session_frames(run_dir, spec)
+    budget = resume.session_max_frame(spec)
+    if min(frames) >= budget:
+        metrics_path = run_dir.path("", f"{RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json")
+        print(f"\n{spec.name}: nothing left to train: every session reached its {budget} frames "
+              f"(checkpoints at {frames}); to train on, resume with a larger max_frame, e.g. "
+              f"--set env.max_frame={2 * spec.env.max_frame}\n  run folder: {run_dir.root}")
+        return Run(spec, run_dir, util.read_json(metrics_path) if metrics_path.exists() else {})
+    check_runnable(spec)
+    resume.record_resume(run_dir, spec, frames, sets)
+    return Run(spec, run_dir, _train(spec, run_dir, f"train@{run_dir.root}", sets, resume=True))
+
+
+def _play(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | None, episodes: int,
+          record: bool, stochastic: bool, data_dir: Path) -> Run:
+    """enjoy@ / eval@ of a session: a run folder's (or the newest run's) first, or the one named."""
+    from slm_lab.experiment import enjoy
+
+    kind, _, target = mode.partition("@")
+    if target == "latest" or Path(target).is_dir():
+        run_dir = resume.find_run_dir(spec_name, target, data_dir, mode=kind)
+        spec_path = run_dir.path("", f"{RunDir.prename(spec_name, 0, 0)}_spec.json")
+    elif isinstance(spec_file, dict):
+        raise LabError(f"{mode}: a spec built in code has no session beside it; name a run folder or 'latest'")
+    else:
+        spec_path = enjoy.session_spec_path(mode, spec_file)
+    spec = load_spec(spec_path, spec_name, sets)  # the session's own spec, as it was trained
+    play = enjoy.evaluate if kind == "eval" else enjoy.enjoy
+    options = {} if kind == "eval" else {"record": record}
+    return Run(spec, RunDir(spec_path.parent), play(spec, spec_path, episodes, stochastic=stochastic, **options))
 
 
 def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bool = False) -> dict:
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    start = time.perf_counter()
     try:  # removed after the run, so that a later run in this process does not log into this one
         if not resume:
             run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
@@ -68,7 +138,7 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
         metrics = Trial(spec, run_dir, resume=resume).run()
     finally:
         logger.remove_handler(handler)
-    _report(spec, run_dir, metrics)
+    _report(spec, run_dir, metrics, time.perf_counter() - start)
     return metrics
 
 
@@ -76,6 +146,7 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     from slm_lab.experiment.search import Experiment
 
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    start = time.perf_counter()
     try:
         run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
         log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
@@ -84,7 +155,8 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     finally:
         logger.remove_handler(handler)
     cols = ["trial", *df.columns[1:df.columns.get_loc("status")], "status", "strength", "total_reward_ma"]
-    print(f"\n{spec.name} search done, strongest first:\n{df[cols].to_string(index=False)}\n"
+    print(f"\n{spec.name} search done in {format_wall(time.perf_counter() - start)}, strongest first:\n"
+          f"{df[cols].to_string(index=False)}\n"
           f"  experiment dataframe: {run_dir.path('info', spec.name + '_experiment_df.csv')}\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")
     return df
@@ -95,25 +167,11 @@ def _check_mode(mode: str) -> None:
         raise LabError(f"unknown mode '{mode}'; expected one of {ALL_MODES}")
 
 
-def _create_run_dir(spec_name: str) -> RunDir:
+def _create_run_dir(spec_name: str, data_dir: Path) -> RunDir:
     try:
-        return RunDir.create(spec_name, DATA_DIR)
+        return RunDir.create(spec_name, data_dir)
     except OSError as err:
-        raise LabError(f"cannot write the run folder under '{DATA_DIR.resolve()}': {err.strerror or err}") from err
-
-
-def find_run_dir(spec_name: str, target: str) -> RunDir:
-    """`train@latest`: the newest data/{spec_name}_* folder; else the folder given."""
-    if target == "latest":
-        runs = sorted(p for p in DATA_DIR.glob(f"{spec_name}_*")
-                      if p.is_dir() and (RunDir.split_name(p.name) or ("",))[0] == spec_name)
-        if not runs:
-            raise LabError(f"train@latest: no run of '{spec_name}' under {DATA_DIR.resolve()}")
-        return RunDir(runs[-1])
-    path = Path(target)
-    if not path.is_dir():
-        raise LabError(f"train@{target}: no such run folder")
-    return RunDir(path)
+        raise LabError(f"cannot write the run folder under '{data_dir.resolve()}': {err.strerror or err}") from err
 
 
 def dev_spec(spec: Spec) -> Spec:
@@ -127,9 +185,17 @@ def dev_spec(spec: Spec) -> Spec:
     return spec
 
 
-def _report(spec: Spec, run_dir: RunDir, metrics: dict) -> None:
+def format_wall(seconds: float) -> str:
+    """12.3 s, 4 min 05 s or 2 h 03 min."""
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    minutes, secs = divmod(round(seconds), 60)
+    return f"{minutes} min {secs:02d} s" if minutes < 60 else f"{minutes // 60} h {minutes % 60:02d} min"
+
+
+def _report(spec: Spec, run_dir: RunDir, metrics: dict, wall: float) -> None:
     keys = ("final_return", "total_reward_ma", "strength", "stability", "consistency")
     summary = ", ".join(f"{k} {metrics[k]:.3f}" for k in keys if k in metrics)
-    print(f"\n{spec.name} done: {summary}\n"
+    print(f"\n{spec.name} done in {format_wall(wall)}: {summary}\n"
           f"  metrics: {run_dir.root / RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")

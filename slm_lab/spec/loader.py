@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from slm_lab.lib.error import SpecError, did_you_mean
 
 SPEC_DIR = Path(__file__).resolve().parent
+DICT_SOURCE = "<spec dict>"  # how errors name a spec built in code
+
+
+class _SpecYamlLoader(yaml.SafeLoader):
+    """YAML 1.1 (PyYAML) reads `3e-4`, without a dot, as a string; a spec means the number, as
+    JSON and YAML 1.2 do."""
+
+
+_SpecYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d+$"), list("-+.0123456789"))
 
 
 def resolve_spec_path(spec_file: str | Path) -> Path:
@@ -66,7 +78,7 @@ def _parse_json(text: str, file: str) -> Any:
 
 def _parse_yaml(text: str, file: str) -> Any:
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_SpecYamlLoader)  # a SafeLoader: builds no objects
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -76,7 +88,7 @@ def _parse_yaml(text: str, file: str) -> Any:
 
 
 def read_spec_file(path: str | Path) -> dict[str, dict]:
-    """All specs in a file, by name. YAML keys starting with `_` only hold anchors and are dropped."""
+    """All specs in a file, by name (see `spec_mapping`)."""
     path = Path(path)
     file = str(path)
     try:
@@ -84,7 +96,26 @@ def read_spec_file(path: str | Path) -> dict[str, dict]:
     except OSError as e:
         raise SpecError(f"cannot read spec file: {e.strerror}", file=file) from None
     is_yaml = path.suffix.lower() in (".yaml", ".yml")
-    data = _parse_yaml(text, file) if is_yaml else _parse_json(text, file)
+    return spec_mapping(_parse_yaml(text, file) if is_yaml else _parse_json(text, file), file)
+
+
+def from_python(obj: Any) -> Any:
+    """A spec mapping built in code as a file would give it: JSON types only (tuples → lists), so
+    that it is validated exactly like a file. numpy scalars count as the numbers they hold."""
+    try:
+        return json.loads(json.dumps(obj, default=_plain))
+    except (TypeError, ValueError) as e:
+        raise SpecError(f"a spec built in code must hold JSON values only: {e}", file=DICT_SOURCE) from None
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"{obj!r} ({type(obj).__name__}) is not a JSON value")
+
+
+def spec_mapping(data: Any, file: str) -> dict[str, dict]:
+    """The specs of a parsed file, by name; names starting with `_` only hold anchors and are dropped."""
     if not isinstance(data, dict):
         raise SpecError("a spec file must map spec names to specs", file=file)
     specs = {name: spec for name, spec in data.items() if not str(name).startswith("_")}

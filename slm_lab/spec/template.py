@@ -16,9 +16,11 @@ _FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _CONSTANTS = {"true": True, "false": False, "null": None, "none": None, "~": None}
 
 
-def parse_set_value(text: str) -> Any:
+def parse_set_value(text: Any) -> Any:
     """A `--set` string as a scalar: int, float (incl. '1e-3', which PyYAML leaves a str),
-    bool, None, else the string itself."""
+    bool, None, else the string itself. A value that is not a string (from Python) is kept."""
+    if not isinstance(text, str):
+        return text
     stripped = text.strip()
     if _INT.fullmatch(stripped):
         return int(stripped)
@@ -73,7 +75,7 @@ def fill_templates(raw_spec: dict, sets: dict[str, str] | None = None) -> dict:
     spec_params = raw_spec.get("spec_params") or {}
     body = {k: v for k, v in raw_spec.items() if k != "spec_params"}
     typed = {k: parse_set_value(v) for k, v in sets.items()}
-    filled = _fill(body, typed, dict(sets))
+    filled = _fill(body, typed, {k: str(v) for k, v in sets.items()})
     _check_filled(filled, spec_params)
     return filled
 

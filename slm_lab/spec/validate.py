@@ -17,9 +17,11 @@ from pydantic_core import PydanticCustomError
 from slm_lab.lib.error import SpecError, did_you_mean
 from slm_lab.spec.base import SpecModel
 from slm_lab.spec.env_ids import map_spec_env_ids
-from slm_lab.spec.loader import read_spec_file, resolve_spec_path, select_spec
+from slm_lab.spec.loader import (DICT_SOURCE, from_python, read_spec_file, resolve_spec_path, select_spec,
+                                spec_mapping)
 from slm_lab.spec.normalize import normalize_spec
 from slm_lab.spec.sections import EnvSpec, MetaSpec
+from slm_lab.spec.sets import check_set_variables
 from slm_lab.spec.template import apply_overrides, fill_templates, spec_params_sets, split_sets
 
 # kind → (registry module, registry, planned names, the key naming the class)
@@ -203,7 +205,8 @@ def _message(errs: list[dict], owner: type[BaseModel] | None, path: str) -> str:
     if err["type"] == "spec_component":
         return err["msg"]
     if err["type"] == "value_error":  # a validator's own message says what was expected
-        return f"{err['ctx']['error']} (got {err['input']!r})"
+        msg = str(err["ctx"]["error"])
+        return msg if ", got " in msg else f"{msg} (got {err['input']!r})"
     expected = " or ".join(dict.fromkeys(_expected(e) for e in errs))
     hint = ""
     if err["type"] == "literal_error" and isinstance(err["input"], str):
@@ -293,28 +296,35 @@ def _spec_context(file: str, spec_name: str) -> Iterator[None]:
         raise SpecError(e.detail, file=file, spec_name=spec_name, key_path=e.key_path) from None
 
 
-def _read_raw(spec_file: str | Path, spec_name: str) -> tuple[str, dict]:
-    """(resolved file path, the named spec as the file has it)."""
+def _read_raw(spec_file: str | Path | dict, spec_name: str) -> tuple[str, dict]:
+    """(resolved file path, the named spec as the file has it); a dict is a file's mapping of
+    spec names to specs, built in code."""
+    if isinstance(spec_file, dict):
+        specs = spec_mapping(from_python(spec_file), DICT_SOURCE)
+        return DICT_SOURCE, select_spec(specs, spec_name, DICT_SOURCE)
     path = resolve_spec_path(spec_file)
     return str(path), select_spec(read_spec_file(path), spec_name, str(path))
 
 
-def load_spec(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> Spec:
+def load_spec(spec_file: str | Path | dict, spec_name: str, sets: dict[str, Any] | None = None) -> Spec:
     """Resolve, read, select, template, normalise, map the env id and validate one spec.
 
+    `spec_file`: a path, or a dict mapping spec names to specs (built in code, checked alike).
     `sets` (CLI `--set k=v`): a plain key fills `${k}`; a dotted key (`env.max_frame`) overrides
     that key of the canonical spec, in either generation's file.
     """
     file, raw = _read_raw(spec_file, spec_name)
     variables, overrides = split_sets(sets)
     with _spec_context(file, spec_name):
+        check_set_variables(raw, variables)
         canonical = normalize_spec(fill_templates(raw, variables), spec_name)
         canonical = map_spec_env_ids(apply_overrides(canonical, overrides))
-        canonical["spec_file"] = file
+        canonical["spec_file"] = None if file == DICT_SOURCE else file
         return load_spec_dict(canonical)
 
 
-def fan_out_sets(spec_file: str | Path, spec_name: str, sets: dict[str, str] | None = None) -> list[dict[str, str]]:
+def fan_out_sets(spec_file: str | Path | dict, spec_name: str,
+                 sets: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """The `--set` pairs of each run a command makes, in order: `sets` alone, or with the book's
     `spec_params`, `sets` plus one combination of the lists it leaves open (each env of `${env}`)."""
     file, raw = _read_raw(spec_file, spec_name)

@@ -18,10 +18,11 @@ from test.experiment.test_control import spec as crash_spec
 from test.test_cli import GOOD
 
 
-def saved_session(tmp_path, spec, always=None):
+def saved_session(tmp_path, spec, always=None, bias=None):
     """A run folder with session c_t0_s0's spec file and best checkpoint, as a Session leaves them.
 
-    `always`: the saved policy picks that action with certainty (the crash env pays the action).
+    `always`: the saved policy picks that action with certainty (the crash env pays the action);
+    `bias`: the policy's logits are these, whatever the state.
     """
     run_dir = RunDir.create(spec.name, tmp_path)
     prename = RunDir.prename(spec.name, 0, 0)
@@ -29,10 +30,12 @@ def saved_session(tmp_path, spec, always=None):
     env = make_env(spec.env, 0)
     agent = Agent(spec, env)
     if always is not None:
+        bias = [-50.0, 50.0] if always else [50.0, -50.0]
+    if bias is not None:
         head = agent.algorithm.net.heads[0]
         with torch.no_grad():
             head.weight.zero_()
-            head.bias.copy_(torch.tensor([-50.0, 50.0]) * (1 if always else -1))
+            head.bias.copy_(torch.tensor(bias))
     agent.save(str(run_dir.path("model", f"{prename}_ckpt-best")))
     return run_dir, spec_path, agent, env
 
@@ -53,7 +56,8 @@ def test_enjoy_plays_the_best_checkpoint(tmp_path, capsys):
     returns = enjoy.enjoy(spec, spec_path, episodes=3, record=False)
     assert returns == [5.0, 5.0, 5.0]  # 5 steps of reward 1: the saved policy, not a fresh net's
     out = capsys.readouterr().out.splitlines()
-    assert out == ["c_t0_s0 episode 0: return 5.00", "c_t0_s0 episode 1: return 5.00",
+    assert out == ["c_t0_s0: playing the best checkpoint greedily (the best-rated action; --stochastic samples "
+                   "instead)", "c_t0_s0 episode 0: return 5.00", "c_t0_s0 episode 1: return 5.00",
                    "c_t0_s0 episode 2: return 5.00", "c_t0_s0: mean return 5.00 over 3 episodes"]
     assert not list(run_dir.root.glob("*.mp4"))  # no video without record
 
@@ -63,11 +67,37 @@ def test_evaluate_writes_the_eval_metrics(tmp_path):
     spec.env.num_envs = 2
     run_dir, spec_path, _, _ = saved_session(tmp_path, spec, always=0)
     metrics = enjoy.evaluate(spec, spec_path, episodes=4)
-    assert metrics == pytest.approx({"episodes": 4, "mean_return": 0.0, "std_return": 0.0, "min_return": 0.0,
+    assert metrics == pytest.approx({"episodes": 4, "greedy": True, "mean_return": 0.0, "std_return": 0.0, "min_return": 0.0,
                                      "max_return": 0.0, "strength": -get_random_baseline(spec.env.name)})
     assert metrics["strength"] < 0  # action 0 scores less than a random policy
     saved = run_dir.path("info", "c_t0_s0_eval_metrics.json")
     assert saved.exists() and json.loads(saved.read_text()) == pytest.approx(metrics)
+
+
+def test_greedy_by_default_stochastic_when_asked(tmp_path, capsys):
+    """Logits (0, 0.4): greedy play always takes action 1 (return 5); sampling takes action 0 with
+    probability 1 / (1 + e^0.4) = 0.40, so 20 episodes of 5 steps score well below 5 each."""
+    spec = crash_spec(1, seed=0)
+    _, spec_path, _, _ = saved_session(tmp_path, spec, bias=[0.0, 0.4])
+    assert enjoy.enjoy(spec, spec_path, episodes=3, record=False) == [5.0, 5.0, 5.0]
+    torch.manual_seed(0)
+    metrics = enjoy.evaluate(spec, spec_path, episodes=20, stochastic=True)
+    assert not metrics["greedy"] and metrics["mean_return"] == pytest.approx(3.0, abs=0.6)
+    assert "played stochastically (its action policy 'default')" in capsys.readouterr().out
+
+
+def test_the_last_checkpoint_is_the_model_files_without_ckpt_best(tmp_path):
+    spec = crash_spec(1, seed=0)
+    run_dir, _, agent, _ = saved_session(tmp_path, spec, always=1)
+    with torch.no_grad():
+        agent.algorithm.net.heads[0].bias.copy_(torch.tensor([50.0, -50.0]))
+    agent.save(str(run_dir.path("model", "c_t0_s0")))  # the last eval checkpoint: now always action 0
+    for name, action in (("best", 1), ("last", 0)):
+        played, env = enjoy.trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, checkpoint_name=name)
+        assert played.act(np.zeros((1, 2), np.float32)).tolist() == [action]
+        env.close()
+    with pytest.raises(LabError, match="checkpoint 'first': expected one of best, last"):
+        enjoy.trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, checkpoint_name="first")
 
 
 def test_the_trained_agent_gets_the_weights_and_the_frozen_obs_statistics(tmp_path):
@@ -76,7 +106,7 @@ def test_the_trained_agent_gets_the_weights_and_the_frozen_obs_statistics(tmp_pa
     run_dir, _, agent, env = saved_session(tmp_path, spec)
     env.obs_norm.update(np.array([[1.0, -2.0], [3.0, 4.0]], np.float32))
     checkpoint.save(run_dir.path("model", "c_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
-    played, played_env = enjoy._trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, render=False)
+    played, played_env = enjoy.trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, render=False)
     assert played_env.num_envs == 1 and spec.env.num_envs == 3  # the spec itself is left as it was
     saved = agent.algorithm.net.state_dict()
     assert all(torch.equal(v, saved[k]) for k, v in played.algorithm.net.state_dict().items())
@@ -130,7 +160,7 @@ def test_played_agent_explores_as_at_the_end_of_training(tmp_path):
     """Without a resume checkpoint the schedules stand at max_frame: ε 0.1, not its start 1.0."""
     spec = decaying_dqn_spec()
     run_dir, _, _, _ = saved_session(tmp_path, spec)
-    played, played_env = enjoy._trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
+    played, played_env = enjoy.trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
     assert played_env.clock.frame == 1000
     assert played.algorithm.explore_var.val == pytest.approx(0.1)
     played_env.close()
@@ -142,7 +172,7 @@ def test_played_agent_takes_the_frame_of_its_resume_checkpoint(tmp_path):
     run_dir, _, agent, env = saved_session(tmp_path, spec)
     env.clock.t = 50
     checkpoint.save(run_dir.path("model", "dqn_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
-    played, played_env = enjoy._trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
+    played, played_env = enjoy.trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
     assert played_env.clock.frame == 400
     assert played.algorithm.explore_var.val == pytest.approx(1.0 - 0.9 * 400 / 800)
     played_env.close()

@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from slm_lab.experiment import lab
+from slm_lab.experiment import lab, resume
 from slm_lab.lib.error import LabError
 from slm_lab.spec import load_spec
 
@@ -32,13 +32,12 @@ def test_search_needs_a_search_section(tmp_path, monkeypatch):
     assert not (tmp_path / "data").exists()  # bad input writes nothing
 
 
-def test_latest_run_dir_matches_the_spec_name_exactly(tmp_path, monkeypatch):
-    monkeypatch.setattr(lab, "DATA_DIR", tmp_path)
+def test_latest_run_dir_matches_the_spec_name_exactly(tmp_path):
     (tmp_path / "a_2026_01_01_000000").mkdir()
     (tmp_path / "a_b_2026_02_01_000000").mkdir()  # another spec whose name starts with a_
-    assert lab.find_run_dir("a", "latest").root.name == "a_2026_01_01_000000"
+    assert resume.find_run_dir("a", "latest", tmp_path).root.name == "a_2026_01_01_000000"
     with pytest.raises(LabError, match="no run of 'c'"):
-        lab.find_run_dir("c", "latest")
+        resume.find_run_dir("c", "latest", tmp_path)
 
 
 def test_spec_params_runs_once_per_env(tmp_path, monkeypatch):

@@ -16,6 +16,7 @@ import torch
 from torch import nn
 from torch.optim import lr_scheduler as lr_sched
 
+from slm_lab.agent.net.kwarg_types import coerce_kwargs
 from slm_lab.lib.error import LabError, did_you_mean
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
@@ -147,19 +148,26 @@ def _init_params(cls: type, skip: int) -> dict[str, bool] | None:
 
 def _check_class_spec(kind: str, spec: dict[str, Any], table: dict[str, type],
                       skip: int) -> dict[str, Any]:
-    """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling."""
+    """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling
+    and its kwargs coerced to their declared types."""
     if "name" not in spec:
         raise ValueError(f"{kind} spec needs a 'name', got {spec}")
     name = _resolve(kind, spec["name"], table)
     params = _init_params(table[name], skip)
     if params is not None:
         _check_kwargs(kind, name, params, [k for k in spec if k != "name"])
-    return {**spec, "name": name}
+    return coerce_kwargs(kind, name, table[name], {**spec, "name": name})
 
 
 def check_optim_spec(spec: dict[str, Any] | None) -> dict[str, Any] | None:
     """Validate {"name": torch.optim class (or GlobalAdam/GlobalRMSprop), **its kwargs}."""
-    return None if spec is None else _check_class_spec("optimizer", spec, OPTIMS, skip=1)
+    if spec is None:
+        return None
+    spec = _check_class_spec("optimizer", spec, OPTIMS, skip=1)
+    if spec["name"] == "Lookahead":  # the kwargs it does not take are its inner optimiser's
+        inner = _resolve("optimizer", spec.get("optimizer", "RAdam"), OPTIMS)
+        spec = coerce_kwargs("optimizer", inner, OPTIMS[inner], spec)
+    return spec
 
 
 def check_loss_spec(spec: dict[str, Any]) -> dict[str, Any]:
@@ -174,7 +182,7 @@ def check_lr_scheduler_spec(spec: dict[str, Any] | None) -> dict[str, Any] | Non
     if spec.get("name") == LINEAR_TO_ZERO:
         _check_kwargs("lr_scheduler", LINEAR_TO_ZERO, {"frame": True},
                       [k for k in spec if k != "name"])
-        return spec
+        return coerce_kwargs("lr_scheduler", LINEAR_TO_ZERO, None, spec, hints={"frame": int})
     return _check_class_spec("lr_scheduler", spec, SCHEDULERS, skip=1)
 
 
