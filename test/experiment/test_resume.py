@@ -51,13 +51,13 @@ def eval_frames(tmp_path):
     return pd.read_csv(next(tmp_path.glob("data/s_*/info/s_t0_s0_session_df_eval.csv")))["frame"].tolist()
 
 
-def test_sigkill_then_resume_to_a_larger_max_frame(tmp_path):
+def test_sigkill_then_resume_to_another_max_frame(tmp_path):
     proc = start(tmp_path, write_spec(tmp_path, 200_000), "s", "train")
     wait_for_rows(tmp_path, 3, proc)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert eval_frames(tmp_path)[:3] == [500, 1000, 1500]  # readable after the kill
-    result = run(tmp_path, write_spec(tmp_path, 12_000), "s", "train@latest")
+    result = run(tmp_path, write_spec(tmp_path, 200_000), "s", "train@latest", "--set", "env.max_frame=12000")
     assert result.returncode == 0, result.stderr
     assert "resumes at frame" in result.stderr
     # no rigorous_eval: the eval rows are the train rows (every log_frequency), as the original's
