@@ -46,7 +46,7 @@ def component_class(kind: str, name: Any) -> type:
     if isinstance(name, str) and name in classes:
         return classes[name]
     implemented = ", ".join(sorted(classes)) or "none"
-    if name in planned:
+    if isinstance(name, str) and name in planned:
         msg = f"{kind} '{name}' is not implemented yet (implemented: {implemented})"
     else:
         msg = f"unknown {kind} '{name}'{did_you_mean(str(name), classes)}; implemented: {implemented}"

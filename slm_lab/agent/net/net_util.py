@@ -150,8 +150,8 @@ def _check_class_spec(kind: str, spec: dict[str, Any], table: dict[str, type],
                       skip: int) -> dict[str, Any]:
     """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling
     and its kwargs coerced to their declared types."""
-    if "name" not in spec:
-        raise ValueError(f"{kind} spec needs a 'name', got {spec}")
+    if not isinstance(spec.get("name"), str):
+        raise ValueError(f"{kind} spec needs a 'name' (a class name), got {spec}")
     name = _resolve(kind, spec["name"], table)
     params = _init_params(table[name], skip)
     if params is not None:

@@ -72,7 +72,10 @@ class TorchArcNet(Net):
         @field_validator("arc")
         @classmethod
         def _check_arc(cls, v: dict[str, Any]) -> dict[str, Any]:
-            return check_arc(v)
+            try:
+                return check_arc(v)
+            except (TypeError, KeyError, AttributeError) as err:  # pydantic reports only ValueErrors at the key
+                raise ValueError(f"malformed arc ({type(err).__name__}: {err})") from err
 
     def __init__(self, net_spec: Spec, in_dim: int | tuple[int, ...], out_dim: int | list[int]):
         super().__init__(net_spec, in_dim, out_dim)
