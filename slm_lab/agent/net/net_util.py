@@ -16,6 +16,7 @@ import torch
 from torch import nn
 from torch.optim import lr_scheduler as lr_sched
 
+from slm_lab.agent.net.kwarg_types import coerce_kwargs
 from slm_lab.lib.error import LabError, did_you_mean
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
@@ -149,19 +150,26 @@ def _init_params(cls: type, skip: int) -> dict[str, bool] | None:
 
 def _check_class_spec(kind: str, spec: dict[str, Any], table: dict[str, type],
                       skip: int) -> dict[str, Any]:
-    """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling."""
-    if "name" not in spec:
-        raise ValueError(f"{kind} spec needs a 'name', got {spec}")
+    """Check {"name": a class of table, **kwargs of its __init__}; return it with the name's spelling
+    and its kwargs coerced to their declared types."""
+    if not isinstance(spec.get("name"), str):
+        raise ValueError(f"{kind} spec needs a 'name' (a class name), got {spec}")
     name = _resolve(kind, spec["name"], table)
     params = _init_params(table[name], skip)
     if params is not None:
         _check_kwargs(kind, name, params, [k for k in spec if k != "name"])
-    return {**spec, "name": name}
+    return coerce_kwargs(kind, name, table[name], {**spec, "name": name})
 
 
 def check_optim_spec(spec: dict[str, Any] | None) -> dict[str, Any] | None:
     """Validate {"name": torch.optim class (or GlobalAdam/GlobalRMSprop), **its kwargs}."""
-    return None if spec is None else _check_class_spec("optimizer", spec, OPTIMS, skip=1)
+    if spec is None:
+        return None
+    spec = _check_class_spec("optimizer", spec, OPTIMS, skip=1)
+    if spec["name"] == "Lookahead":  # the kwargs it does not take are its inner optimiser's
+        inner = _resolve("optimizer", spec.get("optimizer", "RAdam"), OPTIMS)
+        spec = coerce_kwargs("optimizer", inner, OPTIMS[inner], spec)
+    return spec
 
 
 def check_loss_spec(spec: dict[str, Any]) -> dict[str, Any]:
@@ -176,7 +184,8 @@ def check_lr_scheduler_spec(spec: dict[str, Any] | None) -> dict[str, Any] | Non
     params = {LINEAR_TO_ZERO: {"frame": True}, LINEAR_TO_MIN: {"frame": True, "min_factor": False}}
     if spec.get("name") in params:
         _check_kwargs("lr_scheduler", spec["name"], params[spec["name"]], [k for k in spec if k != "name"])
-        return spec
+        return coerce_kwargs("lr_scheduler", spec["name"], None, spec,
+                             hints={"frame": int, "min_factor": float})
     return _check_class_spec("lr_scheduler", spec, SCHEDULERS, skip=1)
 
 

@@ -92,7 +92,12 @@ class TorchArcNet(Net):
         @field_validator("arc", "actor_arc", "critic_arc")
         @classmethod
         def _check_arc(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
-            return None if v is None else check_arc(v)
+            if v is None:
+                return None
+            try:
+                return check_arc(v)
+            except (TypeError, KeyError, AttributeError) as err:  # pydantic reports only ValueErrors at the key
+                raise ValueError(f"malformed arc ({type(err).__name__}: {err})") from err
 
         @field_validator("batch_norm")
         @classmethod
