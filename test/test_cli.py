@@ -181,10 +181,11 @@ def test_run_help_lists_every_mode_and_option():
 
     result = CliRunner().invoke(app, ["run", "--help"], env={"COLUMNS": "200"}, terminal_width=200)
     assert result.exit_code == 0, result.output
-    for mode in ("dev", "train", "search", "train@{run_dir|latest}", "enjoy@{session_spec_file}",
-                 "eval@{session_spec_file}"):
+    for mode in ("dev", "train", "search", "train@{run_dir|latest}", "enjoy@{run_dir|latest|session_spec_file}",
+                 "eval@{run_dir|latest|session_spec_file}"):
         assert mode in result.output, mode
-    for option in ("--set", "--episodes", "--record", "--ray-address", "env.max_frame"):
+    for option in ("--set", "--episodes", "--record", "--stochastic", "--use-spec-file", "--ray-address",
+                   "env.max_frame"):
         assert option in result.output, option
 
 

@@ -6,6 +6,7 @@ import pytest
 
 from slm_lab.spec import load_spec
 from slm_lab.spec.loader import read_spec_file
+from slm_lab.spec.template import find_placeholders
 
 SPEC_DIR = Path(__file__).resolve().parents[2] / "slm_lab" / "spec"
 FILES = sorted(p for p in SPEC_DIR.rglob("*") if p.suffix in (".json", ".yaml") and not p.name.startswith("_"))
@@ -14,7 +15,8 @@ CASES = [(str(p.relative_to(SPEC_DIR)), name) for p in FILES for name in read_sp
 
 @pytest.mark.parametrize("spec_file, spec_name", CASES)
 def test_library_spec_validates(spec_file, spec_name):
-    spec = load_spec(spec_file, spec_name, {"env": "CartPole-v1"})
+    placeholders = {var for _, var in find_placeholders(read_spec_file(SPEC_DIR / spec_file)[spec_name])}
+    spec = load_spec(spec_file, spec_name, {"env": "CartPole-v1"} if "env" in placeholders else {})
     assert spec.name == spec_name
 
 

@@ -10,6 +10,7 @@ import pytest
 from slm_lab.lib.error import SpecError
 from slm_lab.spec import load_spec, load_spec_dict, spec_to_dict
 from slm_lab.spec.loader import read_spec_file
+from slm_lab.spec.template import find_placeholders
 
 SHARED_SPECS = Path(__file__).parents[2].parent / "shared" / "specs"
 
@@ -25,7 +26,9 @@ CASES = _cases() if SHARED_SPECS.is_dir() else []
 
 
 def _sets(raw: dict) -> dict[str, str]:
-    """A sensible `${env}`: the first spec_params value, else CartPole-v1."""
+    """A sensible `${env}` where the spec has one: the first spec_params value, else CartPole-v1."""
+    if "env" not in {var for _, var in find_placeholders(raw)}:
+        return {}
     params = raw.get("spec_params") or {}
     return {"env": str(params["env"][0]) if params.get("env") else "CartPole-v1"}
 
