@@ -88,10 +88,11 @@ def analyse_trial(run_dir: RunDir, spec_name: str, trial: int) -> dict | None:
 
 def missing_data(run_dir: RunDir, spec_name: str, trial: int, record: dict | None) -> list[str]:
     """What a trial's files lack: sessions with no dataframe, or whose data stops before the
-    frame budget (a search trial its scheduler stopped early is complete as it is)."""
+    frame budget. A search trial its scheduler stopped early is complete as it is, and one that
+    failed is an outcome of the search, in the experiment dataframe with its error."""
     prename = RunDir.prename(spec_name, trial)
     if record is not None and record["status"] == "failed":
-        return [f"{prename} failed ({record['error']})"]
+        return []
     spec, run = _trial_spec(run_dir, spec_name, trial)
     dfs = session_dfs(run_dir, prename)
     max_frame = spec["env"]["max_frame"]
@@ -151,11 +152,24 @@ def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     return df.sort_values("strength", ascending=False, na_position="last", kind="stable").reset_index(drop=True)
 
 
-def _search_kinds(run_dir: RunDir, spec_name: str, variables: Sequence[str]) -> dict[str, str]:
-    """Each searched spec path → its search kind (choice, loguniform, ...), from the run's spec."""
-    search = util.read_json(run_dir.path("", f"{spec_name}_spec.json"))[spec_name].get("search") or {}
+def _run_spec(run_dir: RunDir, spec_name: str) -> dict:
+    """The run's spec dict: the top-level spec file's, else (a search started without the lab's
+    search mode, which writes it) the first trial's, which keeps the search section."""
+    path = run_dir.path("", f"{spec_name}_spec.json")
+    if not path.exists():
+        trials = trial_indices(run_dir, spec_name)
+        if not trials:
+            raise LabError(f"{run_dir.root}: no {spec_name}_spec.json and no trial spec file")
+        path = run_dir.path("", f"{RunDir.prename(spec_name, trials[0])}_spec.json")
+    return util.read_json(path)[spec_name]
+
+
+def _search_kinds(spec: dict, variables: Sequence[str]) -> dict[str, str]:
+    """Each searched spec path → its search kind (choice, loguniform, ...), from the run's spec
+    ('' where the spec at hand has no search section: a trial's spec)."""
+    search = spec.get("search") or {}
     kinds = {key.rpartition("__")[0]: key.rpartition("__")[2] for key in search}
-    return {var: kinds.get(var, "choice") for var in variables}
+    return {var: kinds.get(var, "") for var in variables}  # "": unknown, the values decide
 
 
 def values_label(values: dict) -> str:
@@ -176,11 +190,11 @@ def analyse_experiment(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     df = experiment_df(run_dir, spec_name)
     util.atomic_write_csv(df, run_dir.path("info", f"{spec_name}_experiment_df.csv"))
     variables = list(df.columns[1:df.columns.get_loc("status")])  # between trial and status
-    spec = load_spec_dict(util.read_json(run_dir.path("", f"{spec_name}_spec.json"))[spec_name])
-    info = analysis.graph_info(spec, spec_name)
+    spec_dict = _run_spec(run_dir, spec_name)
+    info = analysis.graph_info(load_spec_dict(spec_dict), spec_name)
     measured = df[df["strength"].notna()]
     graph = f"{spec_name}_experiment_graph.png"
-    plot_search.plot_experiment(measured, _search_kinds(run_dir, spec_name, variables), EXPERIMENT_METRICS,
+    plot_search.plot_experiment(measured, _search_kinds(spec_dict, variables), EXPERIMENT_METRICS,
                                 run_dir.path("graph", graph),
                                 info.title(f"search, {len(measured)} of {len(df)} trials with results"))
     util.atomic_copy(run_dir.path("graph", graph), run_dir.path("", graph))

@@ -59,7 +59,7 @@ def plot_experiment(df: pd.DataFrame, variables: Mapping[str, str], metrics: Seq
     """One scatter per (metric, searched variable): each trial's metric against its value.
 
     `variables` maps each searched spec path (a column of df) to its search kind (`choice`,
-    `loguniform`, ...). Metrics no trial has a value of (e.g. consistency of one-session
+    `loguniform`, ...; '' if unknown: booleans and text are categories, numbers linear). Metrics no trial has a value of (e.g. consistency of one-session
     trials) get no row.
     """
     variables = dict(variables) or {"trial": "choice"}
@@ -74,7 +74,7 @@ def plot_experiment(df: pd.DataFrame, variables: Mapping[str, str], metrics: Seq
             _scatter(axes[i, j], df[var], df[metric], kind)
             if j == 0:
                 axes[i, j].set_ylabel(metric, fontsize="small")
-        axes[-1, j].set_xlabel(f"{var.rpartition('.')[2]} ({kind})", fontsize="small")
+        axes[-1, j].set_xlabel(f"{var.rpartition('.')[2]}" + (f" ({kind})" if kind else ""), fontsize="small")
         axes[-1, j].tick_params(axis="x", labelrotation=30, labelsize="x-small")
     return plot.save(fig, path)
 

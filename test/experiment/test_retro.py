@@ -253,3 +253,21 @@ def test_retro_command_of_a_crashed_run_exits_2(tmp_path):
     result = run_cli("retro", str(run_dir.root), cwd=tmp_path, cli=True)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "s_t0_s1: no session dataframe in info/" in result.stderr
+
+
+def test_analyse_experiment_without_the_top_level_spec_file(tmp_path):
+    # search.Experiment run from code, not the lab's search mode: only the trials' spec files
+    run_dir = search_folder(tmp_path, {0: ("done", 5.0), 1: ("failed", None)})
+    run_dir.path("", "s_spec.json").unlink()
+    run_dir.write_spec("s", SPEC, RunDir.prename("s", 0), seeds=[0], trial=0)
+    assert retro.analyse_experiment(run_dir, "s")["trial"].tolist() == [0, 1]
+    assert run_dir.path("graph", "s_experiment_graph.png").stat().st_size
+
+
+def test_a_failed_search_trial_does_not_fail_retro(tmp_path):
+    run_dir = search_folder(tmp_path, {0: ("done", 5.0), 1: ("failed", None)})
+    for t in (0, 1):
+        run_dir.write_spec("s", SPEC, RunDir.prename("s", t), seeds=[0], trial=t)
+    write_session(run_dir, 0, 0, [1, 2, 3])
+    summary = retro.retro_analyse(run_dir.root)  # trial 1's failure is in the experiment dataframe
+    assert summary["experiment_df"].set_index("trial").loc[1, "error"] == "boom"
