@@ -109,11 +109,11 @@ def test_a_registered_algorithm_trains_through_the_normal_path(tmp_path, monkeyp
     prename = "mean_baseline_cartpole_t0_s0"
     written = json.loads((run / "mean_baseline_cartpole_t0_trial_metrics_scalar.json").read_text())
     assert written["frame"] == metrics["frame"] == 4000 and written["strength"] == metrics["strength"]
-    df = pd.read_csv(run / "info" / f"{prename}_session_df_train.csv")
+    df = pd.read_csv(run / "info" / f"{prename}_session_df_eval.csv")  # the eval rows are the train rows: one file
     assert df["frame"].tolist() == [1000, 2000, 3000, 4000]
     assert df["opt_step"].iloc[-1] > 10 and df["loss"].notna().any()
     for name in (f"{prename}_net_model.pt", f"{prename}_net_optim.pt", f"{prename}_ckpt-best_net_model.pt"):
         assert (run / "model" / name).is_file()
     resume = torch.load(run / "model" / f"{prename}_resume.pt", weights_only=True)
     assert resume["algorithm"]["baseline"] > 0  # the algorithm's own state is in the checkpoint
-    assert (run / f"{prename}_spec.json").is_file() and (run / "graph" / f"{prename}_session_graph_train.png").is_file()
+    assert (run / f"{prename}_spec.json").is_file() and (run / "graph" / f"{prename}_session_graph_eval.png").is_file()
