@@ -135,5 +135,5 @@ def test_slm_lab_console_script_runs_the_book_path_from_any_folder(tmp_path):
     result = subprocess.run([str(script), "run", file, name, "dev", "--set", "env.max_frame=300"], cwd=tmp_path,
                             capture_output=True, text=True, timeout=300, env=env)
     assert result.returncode == 0, result.stderr[-3000:]
-    assert f"{name} done: final_return" in result.stdout
+    assert f"{name} done in " in result.stdout and ": final_return" in result.stdout
     assert list((tmp_path / "data").glob(f"{name}_*/{name}_t0_trial_metrics_scalar.json"))
