@@ -107,5 +107,5 @@ def check_components(agent: Any) -> None:
     for kind, names in NOT_IN_ORIGINAL.items():
         component = agent.get(kind)
         name = component.get("name") if isinstance(component, dict) else None
-        if name in names:
+        if isinstance(name, str) and name in names:
             raise UnsupportedSpecError("not_in_original", f"{kind} '{name}'", f"agent.{kind}.name")
