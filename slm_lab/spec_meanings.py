@@ -52,6 +52,8 @@ MEANINGS = {
         "critic_net": "a separate critic net spec where an algorithm takes one (SAC's Q-nets); default: `net`'s",
     },
     "algorithm": {
+        "alpha_lr": "SAC/CrossQ: learning rate of the entropy temperature alpha (null: the actor's)",
+        "spectral_norm": "SAC/CrossQ: spectral norm on each critic's penultimate Linear layer",
         "name": "the algorithm class",
         "action_pdtype": ("action distribution: `Categorical`, `Argmax`, `GumbelSoftmax` (Discrete); `Normal`, "
                           "`Beta`, `MultivariateNormal`, `Gumbel` (Box); `default` picks Categorical or Normal"),
@@ -88,6 +90,7 @@ MEANINGS = {
         "training_batch_iter": "gradient steps on each sampled batch",
     },
     "memory": {
+        "cross_entropy": "OnPolicyCrossEntropy: train on episodes at or above this quantile of returns (1: all)",
         "name": "the memory class",
         "sil_replay_name": "the original lab's SIL replay class name (SIL and PPOSIL always use their own replay)",
         "batch_size": "transitions per sampled batch (SIL: of the self-imitation replay)",
@@ -102,6 +105,12 @@ MEANINGS = {
         "beta_anneal_frame": "frames over which β anneals to 1; unset: no annealing",
     },
     "net": {
+        "layer_norm": "MLPNet: LayerNorm after each hidden Linear layer",
+        "log_std_init": "state-independent log std of a Gaussian policy, as its initial value",
+        "actor_arc": "TorchArcNet in an actor-critic: the actor's body (in place of arc)",
+        "critic_arc": "TorchArcNet in an actor-critic: the critic's body (in place of arc)",
+        "actor_init_std": "std of the actor head's orthogonal init (an actor-critic's split drops it, as the original)",
+        "critic_init_std": "std of the critic head's orthogonal init (an actor-critic's split drops it, as the original)",
         "type": "the net class",
         "clip_grad_val": "clip the gradient norm to this; unset: no clipping",
         "loss_spec": "value or Q loss: `{\"name\": torch.nn loss, ...}`, e.g. `SmoothL1Loss` (Huber)",
@@ -142,6 +151,11 @@ MEANINGS = {
         "decay_rate": "rate_decay: factor of each decay; unset: 0.9",
     },
     "env": {
+        "normalize_obs": "v5: scale observations by running mean and std (checkpointed, frozen in evaluation)",
+        "clip_obs": "v5: clip normalised observations to plus or minus this ('auto': 10 when normalising)",
+        "normalize_reward": "v5: scale rewards by the running std of the discounted return (the algorithm's gamma)",
+        "clip_reward": "v5: clip normalised rewards to plus or minus this ('auto': 10 when normalising)",
+        "image_downsize": "the book's Atari frame size [width, height] (default 84 by 84)",
         "name": "a gymnasium id (old Gym ids are mapped), `package.module:ClassName` or `package.module:EnvId`",
         "num_envs": "copies of the env stepped together (one vector step = num_envs frames)",
         "max_t": "time limit of an episode in steps; unset: the env's own",
