@@ -20,6 +20,6 @@ def test_results_gallery_on_tiny_runs(tmp_path):
     for name in GRAPHS:
         assert (out / name).read_bytes().startswith(b"\x89PNG") and f"{name}: " in result.stdout
     summary = (out / "summary.txt").read_text()
-    assert "ppo_cartpole done: final_return" in summary and "IQM over 2 sessions" in summary
+    assert "ppo_cartpole done in " in summary and ": final_return" in summary and "IQM over 2 sessions" in summary
     assert "P(ppo_cartpole > a2c_gae_cartpole) = " in summary
     assert str(tmp_path) not in summary  # run folders named as the lab prints them, from data/
