@@ -4,7 +4,9 @@ For every (spec file, spec name) it takes the newest *full* train run found unde
 folders: a run whose top-level spec records `mode: train` (dev and search runs are skipped, see
 lab.py), with no dotted `--set` override (such a run is not the library's spec as it stands),
 whose trial 0 finished (`{spec_name}_t0_trial_metrics_scalar.json`) at the spec's `max_frame`.
-Each row gives the trial's `total_reward_ma` and `final_return`, the frame budget, the sessions,
+Each row gives the trial's `total_reward_ma` (the mean over sessions, the original's figure), the
+interquartile mean of the sessions' `total_reward_ma` with its 95% stratified bootstrap interval
+(analysis.calc_intervals), `final_return`, the frame budget, the sessions,
 the wall time (the slowest session's last `wall_t`; sessions run side by side) and the machine
 the run recorded (`_run.machine`, run_data.machine_info). Tables are grouped by env family;
 each trial graph is copied beside the page and linked. A spec with no run under the data
@@ -47,6 +49,7 @@ class BenchmarkRow:
     max_frame: int
     sessions: int
     total_reward_ma: float
+    ma_interval: tuple[float, float, float]  # IQM over sessions, 95% CI low, high
     final_return: float
     wall_s: float | None
     machine: dict | None
@@ -87,6 +90,8 @@ class PageRow:
 
 
 _PAGE_ROW = re.compile(r"^\| `(?P<name>[^`]+)` \(`(?P<file>[^`]+)`\) \|")
+_HEADER = ["spec", "algorithm", "env", "frames", "sessions", "total_reward_ma", "IQM [95% CI]", "final_return",
+           "wall time", "machine", "graph"]
 _GRAPH_LINK = re.compile(r"\[curve\]\((?P<path>[^)]+)\) \|$")
 
 
@@ -99,8 +104,18 @@ def read_page(page: Path) -> list[PageRow]:
             family = line[3:]
         elif family in FAMILIES and (m := _PAGE_ROW.match(line)):
             link = _GRAPH_LINK.search(line)
-            rows.append(PageRow(m["file"], m["name"], family, line, Path(link["path"]).name if link else None))
+            rows.append(PageRow(m["file"], m["name"], family, _with_interval_cell(line),
+                                Path(link["path"]).name if link else None))
     return rows
+
+
+def _with_interval_cell(line: str) -> str:
+    """A row of a page written before the interval column, with `–` in that column (its run
+    folder, which holds the sessions' figures, is not at hand)."""
+    cells = line.split(" | ")
+    if len(cells) == len(_HEADER) - 1:
+        cells.insert(_HEADER.index("IQM [95% CI]"), "–")
+    return " | ".join(cells)
 
 
 def _spec_file_label(spec_file: str | None) -> str:
@@ -171,6 +186,7 @@ def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
         spec_file=_spec_file_label(spec.get("spec_file")), spec_name=spec_name,
         algorithm=spec["agent"]["algorithm"]["name"], agent=spec["agent"]["name"], env=spec["env"]["name"],
         max_frame=max_frame, sessions=len(sessions), total_reward_ma=_num(metrics.get("total_reward_ma")),
+        ma_interval=tuple(_num(metrics.get(f"total_reward_ma_{k}")) for k in ("iqm", "ci_low", "ci_high")),
         final_return=_num(metrics.get("final_return")), wall_s=_wall_time(run_dir, prename, sessions),
         machine=run.get("machine"), run_dir=run_dir, graph=graph if graph.exists() else None,
         ts=ts), ""
@@ -233,6 +249,14 @@ def _fmt(x: float) -> str:
     return "?" if not math.isfinite(x) else f"{x:.4g}" if abs(x) < 1000 else f"{x:.0f}"
 
 
+def _fmt_interval(interval: tuple[float, float, float]) -> str:
+    """`480 [455, 500]`; the IQM alone with one session (no spread to resample), `–` without it."""
+    value, low, high = interval
+    if not math.isfinite(value):
+        return "–"
+    return _fmt(value) if not math.isfinite(low) else f"{_fmt(value)} [{_fmt(low)}, {_fmt(high)}]"
+
+
 def _graph_names(rows: list[BenchmarkRow], kept: list[PageRow]) -> dict[int, str]:
     """A distinct file name per row's graph: the spec name, plus a slug of the spec file's path
     where two spec files have a spec of the same name; none a kept row's graph has."""
@@ -273,7 +297,10 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
         "the command). Each row is the newest full `train` run of a spec (dev and search runs, runs "
         "with `--set` overrides of spec keys and unfinished runs are left out): the trial's "
         "`total_reward_ma` (mean over sessions of the moving average of the last 100 checkpoint "
-        "returns) and `final_return` (return at the last checkpoint), the frame budget per session, "
+        "returns, the original lab's figure), the interquartile mean of the sessions' "
+        "`total_reward_ma` with its 95% stratified bootstrap interval (`–` for rows written before "
+        "the lab recorded it; with 4 sessions the interval is wide, see docs/RESULTS.md), "
+        "`final_return` (return at the last checkpoint), the frame budget per session, "
         "the number of sessions (seeds), the wall time of the slowest session (sessions run side by "
         "side) and the machine the run recorded. A spec with no run under the data folders keeps "
         "the row this page had.",
@@ -292,9 +319,8 @@ def write_page(rows: list[BenchmarkRow], out: str | Path, graph_dir: str | Path 
         if not family_lines:
             continue
         lines += [f"## {family}", "",
-                  "| spec | algorithm | env | frames | sessions | total_reward_ma | final_return | wall time "
-                  "| machine | graph |",
-                  "|---|---|---|---:|---:|---:|---:|---:|---|---|"]
+                  "| " + " | ".join(_HEADER) + " |",
+                  "|---|---|---|---:|---:|---:|---:|---:|---:|---|---|"]
         lines += [line for _, line in sorted(family_lines)]
         lines.append("")
     util.atomic_write_text(out, "\n".join(lines))
@@ -312,7 +338,8 @@ def _row_line(row: BenchmarkRow, graph_name: str, graph_dir: Path, out: Path, wr
         link = f"[curve]({Path(os.path.relpath(target, out.parent)).as_posix()})"
     algo = row.algorithm if row.agent == row.algorithm else f"{row.algorithm} ({row.agent})"
     return (f"| `{row.spec_name}` (`{row.spec_file}`) | {algo} | {row.env} | {row.max_frame:,} | "
-            f"{row.sessions} | {_fmt(row.total_reward_ma)} | {_fmt(row.final_return)} | "
+            f"{row.sessions} | {_fmt(row.total_reward_ma)} | {_fmt_interval(row.ma_interval)} | "
+            f"{_fmt(row.final_return)} | "
             f"{format_wall(row.wall_s)} | {format_machine(row.machine)} | {link} |")
 
 

@@ -28,6 +28,9 @@ log = logger.get_logger(__name__)
 KEEP_MODELS = 3  # the best trials of an experiment keep their model files
 EXPERIMENT_METRICS = ["strength", "max_strength", "final_return", "total_reward_ma",
                       "sample_efficiency", "stability", "consistency"]
+# beside the trial means, the IQM over sessions and its 95% interval of the ranking metric and
+# the headline return: how far apart two trials of a search really are
+INTERVAL_COLUMNS = [f"{m}_{part}" for m in ("strength", "total_reward_ma") for part in ("iqm", "ci_low", "ci_high")]
 
 
 def find_spec_name(run_dir: RunDir) -> str:
@@ -144,11 +147,11 @@ def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
         metrics = _trial_metrics(run_dir, spec_name, record)
         values = {k: json.dumps(v) if isinstance(v, (list, dict)) else v for k, v in record["values"].items()}
         rows.append({"trial": record["trial"], **values, "status": record["status"], "error": record["error"],
-                     **{k: metrics.get(k, np.nan) for k in analysis.TRIAL_METRICS}})
+                     **{k: metrics.get(k, np.nan) for k in (*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS)}})
     df = pd.DataFrame(rows)
     if df.empty:
         raise LabError(f"{run_dir.root}: no search trial records in info/; is it a search run?")
-    df[analysis.TRIAL_METRICS] = df[analysis.TRIAL_METRICS].astype(float)
+    df[[*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS]] = df[[*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS]].astype(float)
     return df.sort_values("strength", ascending=False, na_position="last", kind="stable").reset_index(drop=True)
 
 

@@ -23,7 +23,9 @@ def fake_run(data, name, ts, *, env="CartPole-v1", algo="PPO", mode="train", set
     (run / f"{name}_spec.json").write_text(json.dumps({"_run": record, name: spec}))
     if finished:
         metrics = {"frame": frame or max_frame, "total_reward_ma": ma, "final_return": ma + 10,
-                   "sessions": list(range(sessions))}
+                   "sessions": list(range(sessions)), "total_reward_ma_iqm": ma + 1,
+                   "total_reward_ma_ci_low": ma - 5 if sessions > 1 else None,
+                   "total_reward_ma_ci_high": ma + 5 if sessions > 1 else None}
         (run / f"{name}_t0_trial_metrics_scalar.json").write_text(json.dumps(metrics))
         (run / f"{name}_t0_trial_graph_mean_returns.png").write_bytes(b"\x89PNG fake " + ts.encode())
     for s, wall in zip(range(sessions), walls):
@@ -82,9 +84,10 @@ def test_benchmark_command_writes_the_page_and_graphs(data, tmp_path, capsys):
     sections = [line for line in page.splitlines() if line.startswith("## ")]
     assert sections == ["## Classic control", "## Box2D", "## MuJoCo", "## Atari"]
     ppo_line = next(line for line in page.splitlines() if "480" in line)
-    for part in ("`ppo_cartpole`", "PPO", "CartPole-v1", "1,000", "| 2 |", "490", "1 min 10 s",
-                 "Test CPU 3000, 8 cores"):
+    for part in ("`ppo_cartpole`", "PPO", "CartPole-v1", "1,000", "| 2 |", "| 480 | 481 [475, 485] | 490 |",
+                 "1 min 10 s", "Test CPU 3000, 8 cores"):
         assert part in ppo_line, ppo_line
+    assert "| 20.5 | 21.5 | 30.5 |" in page  # one session: the IQM, no interval
     lunar_line = next(line for line in page.splitlines() if "LunarLander-v3" in line)
     assert "300,000" in lunar_line and "| 4 |" in lunar_line and "1 h 06 min" in lunar_line
     assert "not recorded" in next(line for line in page.splitlines() if "321" in line)
@@ -125,6 +128,20 @@ def test_rows_of_specs_without_runs_are_kept_from_the_page(data, tmp_path):
     assert len([line for line in after if line.startswith("| `")]) == 5
     graphs = {p.name for p in (tmp_path / "benchmarks").iterdir()}
     assert len(graphs) == 5 and all(f"(benchmarks/{g})" in out.read_text() for g in graphs)
+
+
+def test_rows_written_before_the_interval_column_get_a_dash_in_it(data, tmp_path):
+    out = tmp_path / "BENCHMARKS.md"
+    benchmark.benchmark([data], out)
+    page = out.read_text().splitlines()
+    lunar = next(i for i, line in enumerate(page) if "ddqn_per_lunar" in line)
+    cells = page[lunar].split(" | ")
+    old = " | ".join(cells[:6] + cells[7:])  # the row as the page wrote it without the column
+    page[lunar] = old
+    out.write_text("\n".join(page))
+    (kept,) = [k for k in benchmark.read_page(out) if k.spec_name == "ddqn_per_lunar"]
+    assert kept.line.split(" | ")[6] == "–" and kept.line.split(" | ")[5] == "230"
+    assert len(kept.line.split(" | ")) == len(cells)
 
 
 def test_no_runs_gives_a_page_that_says_so(tmp_path):

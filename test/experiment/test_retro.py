@@ -151,7 +151,8 @@ def search_folder(tmp_path, trials) -> RunDir:
         util.atomic_write_json(run_dir.path("info", f"s_t{t}_search_trial.json"), record)
         if strength is not None:
             util.atomic_write_json(run_dir.path("info", f"s_t{t}_trial_metrics_scalar.json"),
-                                   {"strength": strength, "frame": 300})
+                                   {"strength": strength, "frame": 300, "strength_iqm": strength + 0.5,
+                                    "strength_ci_low": strength - 1, "strength_ci_high": strength + 1})
     return run_dir
 
 
@@ -164,6 +165,9 @@ def test_experiment_df_is_one_row_per_trial_strongest_first(tmp_path):
     assert df["agent.net.hid_layers"].tolist() == ["[4, 4]", "[]", "[4, 4, 4]", "[4]"]  # lists as JSON text
     assert df.loc[3, "error"] == "boom" and math.isnan(df.loc[3, "strength"])
     assert df.loc[0, "frame"] == 300 and math.isnan(df.loc[0, "consistency"])  # missing metrics are nan
+    # the ranking metric's IQM and interval over sessions stand beside its mean
+    assert df.loc[0, ["strength", "strength_iqm", "strength_ci_low", "strength_ci_high"]].tolist() == [7, 7.5, 6, 8]
+    assert math.isnan(df.loc[0, "total_reward_ma_iqm"])
     assert util.read_json(run_dir.path("info", "s_t2_search_trial.json"))["status"] == "stopped"  # on disk too
 
 
