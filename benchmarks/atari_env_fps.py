@@ -1,11 +1,13 @@
-"""Random-policy frames per second of an Atari game through the lab's Env (issue 5).
+"""Random-policy frames per second of an Atari game through the lab's Env, both Atari paths.
 
-Measures the env alone, the book's preprocessing included (no-op reset, max-and-skip 4,
-episodic life, fire reset, 84×84 grayscale, 4-frame stack): the ceiling any algorithm's
-training FPS on this machine lies under. "frames" are the lab's clock frames (agent steps ×
-num_envs); the emulator runs 4 times as many.
+Measures the env alone, preprocessing included (no-op reset, frame skip 4 with max-pooling,
+fire reset, 84×84 grayscale, 4-frame stack): the ceiling any algorithm's training FPS on this
+machine lies under. The book's `…NoFrameskip-v4` ids run the book's wrapper chain in Python,
+one copy after another; `ALE/…-v5` ids run ale-py's own vector env, preprocessing in C++
+threads (env/ale_vector.py). "frames" are the lab's clock frames (agent steps × num_envs); the
+emulator runs 4 times as many.
 
-    python benchmarks/atari_env_fps.py [--env PongNoFrameskip-v4] [--num-envs 8] [--steps 500]
+    python benchmarks/atari_env_fps.py [--envs PongNoFrameskip-v4 ALE/Pong-v5] [--num-envs 8] [--steps 500]
 """
 
 from __future__ import annotations
@@ -38,11 +40,15 @@ def env_fps(name: str, num_envs: int, steps: int, seed: int = 0) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="PongNoFrameskip-v4")
+    parser.add_argument("--envs", nargs="+", default=["PongNoFrameskip-v4", "ALE/Pong-v5"])
     parser.add_argument("--num-envs", type=int, default=8)
     parser.add_argument("--steps", type=int, default=500)
     args = parser.parse_args()
-    print(env_fps(args.env, args.num_envs, args.steps))
+    results = [env_fps(env, args.num_envs, args.steps) for env in args.envs]
+    for r in results:
+        print(r)
+    for r in results[1:]:
+        print(f"{r['env']} / {results[0]['env']}: {r['fps'] / results[0]['fps']:.2f}x the frames per second")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from slm_lab.env import wrappers
+from slm_lab.env.ale_vector import make_ale_vector_env, uses_ale_vector
 from slm_lab.env.clock import Clock
 from slm_lab.env.normalize import ReturnNorm, RunningNorm, clip_bound
 from slm_lab.env.vector import make_vector_env
@@ -118,6 +119,17 @@ def _make_atari(env_spec: EnvSpec, env_id: str, kwargs: dict[str, Any], training
                                size=env_spec.image_downsize or ATARI_SIZE)
 
 
+def _make_ale_native(env_spec: EnvSpec, env_id: str, training: bool) -> gym.vector.VectorEnv:
+    """ale_vector's env for the spec: a lost life ends an episode only in training, where the
+    spec asks (v5's default is off); eval plays whole games."""
+    kwargs = dict(env_spec.env_kwargs)
+    if env_spec.repeat_action_probability is not None:
+        kwargs["repeat_action_probability"] = env_spec.repeat_action_probability
+    return _construct(env_spec, make_ale_vector_env, env_id, env_spec.num_envs, kwargs,
+                      stack=env_spec.frame_op_len or ATARI_FRAME_OP_LEN, size=env_spec.image_downsize or ATARI_SIZE,
+                      life_loss=training and bool(env_spec.life_loss_info), max_t=env_spec.max_t)
+
+
 def _stack_frames(env: gym.Env, env_spec: EnvSpec) -> gym.Env:
     """frame_op over the last frame_op_len observations, e.g. the seq_len a RecurrentNet reads."""
     if env_spec.frame_op is None and env_spec.frame_op_len is None:
@@ -202,8 +214,10 @@ class Env:
         self.max_t = env_spec.max_t
         self.reward_scale = env_spec.reward_scale
         self.seed = seed
-        make_fn = functools.partial(make_single_env, env_spec, render_mode, training)
-        self.u_env = make_vector_env(make_fn, self.num_envs, env_id, render_mode)
+        # ALE/…-v5 ids step in ale-py's own vector env with its preprocessing, as in v5
+        self.ale_native = uses_ale_vector(env_id, render_mode)
+        self.u_env = (_make_ale_native(env_spec, env_id, training) if self.ale_native else make_vector_env(
+            functools.partial(make_single_env, env_spec, render_mode, training), self.num_envs, env_id, render_mode))
         self.observation_space = self.u_env.single_observation_space
         self.action_space = self.u_env.single_action_space
         self.is_discrete, self.action_dim = _action_info(self.action_space, self.name)
@@ -233,6 +247,8 @@ class Env:
         if self.reward_norm is not None:
             self.reward_norm.frozen = not self.training
         clip = clip_bound(env_spec.clip_reward, env_spec.normalize_reward)
+        if clip is None and self.ale_native:
+            clip = 1.0  # v5 clips every reward of its ALE vector env to [-1, 1]
         self.clip_reward = (-clip, clip) if isinstance(clip, float) else clip
 
     def _init_episode_tracking(self) -> None:

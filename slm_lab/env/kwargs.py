@@ -13,7 +13,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from slm_lab.env import wrappers
+from slm_lab.env import ale_vector, wrappers
 from slm_lab.env.base import ensure_registered, resolve_env
 from slm_lab.lib.error import SpecError, did_you_mean
 
@@ -25,17 +25,22 @@ ATARI_SET = {"frameskip": "the lab's Atari preprocessing skips 4 frames itself (
              "obs_type": "the lab's Atari preprocessing reads grayscale frames"}
 
 
-def _creator(name: str) -> tuple[Callable | None, bool]:
-    """(constructor, is Atari) of an env name; None when the id is unknown."""
+def _creator(name: str) -> tuple[Callable | None, dict[str, str]]:
+    """(constructor, keys the lab sets for it) of an env name; None when the id is unknown.
+    ALE/…-v5 ids are built as ale-py's vector env (ale_vector.py), so its keywords count."""
     env_class, env_id = resolve_env(name)
     if env_class is not None:
-        return env_class, False
+        return env_class, LAB_SET
     ensure_registered(env_id)
     if env_id not in gym.registry:
-        return None, False  # reported as an unknown id where the env is made
-    entry = gym.registry[env_id].entry_point
+        return None, LAB_SET  # reported as an unknown id where the env is made
+    if ale_vector.uses_ale_vector(env_id, None):
+        entry, reserved = gym.registry[env_id].vector_entry_point, {**LAB_SET, **ATARI_SET, **ale_vector.LAB_SET}
+    else:
+        atari = ATARI_SET if wrappers.is_atari(env_id) else {}
+        entry, reserved = gym.registry[env_id].entry_point, {**LAB_SET, **atari}
     creator = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
-    return creator, wrappers.is_atari(env_id)
+    return creator, reserved
 
 
 def _parameters(creator: Callable) -> tuple[set[str], bool]:
@@ -47,10 +52,9 @@ def _parameters(creator: Callable) -> tuple[set[str], bool]:
 
 def check_env_kwargs(name: str, kwargs: dict[str, Any], lab_keys: Iterable[str]) -> None:
     """SpecError at `env.<key>` for a key that is neither the lab's nor the env's keyword."""
-    creator, is_atari = _creator(name)
+    creator, reserved = _creator(name)
     if creator is None:
         return
-    reserved = {**LAB_SET, **(ATARI_SET if is_atari else {})}
     names, takes_any = _parameters(creator)
     names -= reserved.keys()
     for key in kwargs:

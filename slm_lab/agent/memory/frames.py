@@ -6,7 +6,8 @@ its next states once more where episodes end. Here a ring of `rows + k - 1` fram
 holds only the newest frame of each stored state; the k-frame stacks are rebuilt at sampling
 time with one fancy-indexing gather. Per (row, env) there is
 - `hist`: how many earlier rows of the same episode the state's stack reaches (0 … k-1); below
-  that the stack repeats the episode's first frame, exactly as FrameStack's reset fills it;
+  that the stack repeats the episode's first frame, exactly as FrameStack's reset fills it, or
+  holds zeros where the env pads a new episode's stack with zeros (ale-py's vector env);
 - `next_ptr`: -1 where the next state's newest frame is the next row's (the usual case), else
   its index in a small side store: the final frame where the episode ended (terminated or
   truncated), or the true successor's frame where the next stored state does not continue it
@@ -16,7 +17,8 @@ The k-1 extra slots keep the history of the oldest row alive across the ring's w
 A next state needs no storage of its own: FrameStack steps by shifting its stack one frame and
 appending the new one, final observations included, so next_state = state[1:] + its newest
 frame. `write` checks, bytewise, the two facts the layout relies on — that shift, and that a
-state is either the previous next state or a fresh stack of one repeated frame — so a sampled
+state is either the previous next state or a fresh stack (one frame repeated, or zeros before
+the first frame; the first unambiguous fresh stack decides which for the store) — so a sampled
 batch is bit-identical to whole-stack storage; input that breaks them is a LabError naming the
 way out (memory `frame_once: false`).
 """
@@ -91,6 +93,7 @@ class FrameStore:
         self.latest_next = np.zeros((num_envs, k, self.frame_size), self.dtype)  # newest row's successor
         self.prev_done = np.zeros(num_envs, bool)
         self.steps = 0  # rows written since the start (absolute row of the next write)
+        self.zero_pad: bool | None = None  # how fresh stacks are padded; None until one tells
         self._lags = np.arange(k - 1, -1, -1)  # stack position j holds the frame k-1-j rows back
 
     @property
@@ -114,10 +117,7 @@ class FrameStore:
         cont = (sb == _bytes(self.latest_next)).all(axis=1) if a else np.zeros(self.num_envs, bool)
         fresh = ~cont
         if fresh.any():
-            starts = sb[fresh].reshape(-1, k, fb)
-            if not (starts == starts[:, :1]).all():
-                raise LabError("frame-once replay: a state neither continues the previous next state nor "
-                               f"starts an episode (one frame repeated, as FrameStack's reset gives); {HINT}")
+            self._check_starts(sb[fresh].reshape(-1, k, fb))
         oldest_live = a + 1 - self.rows  # rows older than this are overwritten by now
         if a:
             prev = (a - 1) % self.rows
@@ -137,11 +137,26 @@ class FrameStore:
         self.prev_done[:] = done
         self.steps += 1
 
+    def _check_starts(self, starts: np.ndarray) -> None:
+        """Fresh stacks (n, k, frame bytes) must all be padded one way: the first frame repeated
+        (FrameStack) or zeros before the newest (ale-py); an all-zero stack fits both."""
+        repeat = (starts == starts[:, :1]).all(axis=(1, 2))
+        zero = (starts[:, :-1] == 0).all(axis=(1, 2))
+        if self.zero_pad is None and (repeat != zero).any():
+            self.zero_pad = bool(zero[repeat != zero][0])
+        fits = zero if self.zero_pad else repeat if self.zero_pad is False else repeat | zero
+        if not fits.all():
+            raise LabError("frame-once replay: a state neither continues the previous next state nor "
+                           "starts an episode (one frame repeated, as FrameStack's reset gives, or zeros "
+                           f"before the first frame, as ale-py's vector env gives, the same in every episode); {HINT}")
+
     def gather(self, t: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """States and next states of rows t, envs e: (batch, *obs_shape) each, in the stored dtype."""
         a = self.steps - 1 - (self.steps - 1 - t) % self.rows  # absolute rows
-        back = np.minimum(self._lags, self.hist[t, e][:, None].astype(np.int64))
-        stacks = self.frames[(a[:, None] - back) % self.slots, e[:, None]]  # (batch, k, frame)
+        hist = self.hist[t, e][:, None].astype(np.int64)
+        stacks = self.frames[(a[:, None] - np.minimum(self._lags, hist)) % self.slots, e[:, None]]  # (batch, k, frame)
+        if self.zero_pad:
+            stacks[self._lags > hist] = 0
         nf = self.frames[(a + 1) % self.slots, e]
         newest = a == self.steps - 1
         nf[newest] = self.latest_next[e[newest], -1]
@@ -157,6 +172,7 @@ class FrameStore:
                   "side_frames": self.side.frames, "side_owner": self.side.owner,
                   "latest_next": self.latest_next, "prev_done": self.prev_done}
         return {"steps": self.steps, "side_count": self.side.count, "obs_shape": list(self.obs_shape),
+                "zero_pad": self.zero_pad,
                 **{k: torch.from_numpy(v) for k, v in arrays.items()}}
 
     def load_state_dict(self, state: dict) -> None:
@@ -165,6 +181,7 @@ class FrameStore:
             raise LabError(f"frame-once replay: saved frames {frames.shape} {frames.dtype} do not fit this "
                            f"memory's {self.frames.shape} {self.frames.dtype}")
         self.steps, self.side.count = state["steps"], state["side_count"]
+        self.zero_pad = state.get("zero_pad")  # .get: stores saved before zero padding existed
         self.frames, self.hist, self.next_ptr = frames, state["hist"].numpy(), state["next_ptr"].numpy()
         self.side.frames, self.side.owner = state["side_frames"].numpy(), state["side_owner"].numpy()
         self.latest_next, self.prev_done = state["latest_next"].numpy(), state["prev_done"].numpy()

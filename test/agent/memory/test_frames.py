@@ -243,3 +243,57 @@ def test_gather_shapes_for_atari_states():
     states, next_states = store.gather(rng.integers(50, size=32), rng.integers(2, size=32))
     assert states.shape == next_states.shape == (32, 4, 84, 84)
     assert (states == states[:, :1]).all()  # one-step episodes: each state repeats its only frame
+
+
+class ZeroPadStacks:
+    """Stacks as ale-py's vector env makes them: a new episode's stack is zeros, then its first
+    frame; each step shifts one frame in. Frames are never all zero, so the padding is unambiguous."""
+
+    def __init__(self, num_envs, k, frame_size, seed=0):
+        self.rng, self.k, self.frame_size = np.random.default_rng(seed), k, frame_size
+        self.stacks = np.zeros((num_envs, k, frame_size), np.uint8)
+        self.stacks[:, -1] = self._frames(num_envs)
+
+    def _frames(self, n):
+        return self.rng.integers(1, 256, (n, self.frame_size), dtype=np.uint8)
+
+    def step(self):
+        """(state, final next state, done) of one vector step; the stacks move on to the reset ones."""
+        state = self.stacks.copy()
+        final = np.concatenate([state[:, 1:], self._frames(len(state))[:, None]], axis=1)
+        done = self.rng.random(len(state)) < 0.3
+        self.stacks = final.copy()
+        self.stacks[done] = 0
+        self.stacks[done, -1] = self._frames(int(done.sum()))
+        return state, final, done
+
+
+def test_zero_padded_starts_rebuild_bit_identically():
+    """ale-py's zero-padded episode starts are stored once a frame and rebuilt with their zeros."""
+    k, size, rows = 4, 5, 40
+    store, source = FrameStore(rows, 2, k, (k * size,), np.uint8), ZeroPadStacks(2, k, size)
+    states, nexts = [], []
+    for _ in range(60):  # past the ring's wrap-around
+        state, final, done = source.step()
+        store.write(state.reshape(2, -1), final.reshape(2, -1), done)
+        states.append(state.reshape(2, -1))
+        nexts.append(final.reshape(2, -1))
+    assert store.zero_pad is True
+    t, e = np.divmod(np.arange(rows * 2), 2)
+    got_states, got_nexts = store.gather(t, e)
+    absolute = 60 - 1 - (60 - 1 - t) % rows
+    np.testing.assert_array_equal(got_states, np.stack(states)[absolute, e])
+    np.testing.assert_array_equal(got_nexts, np.stack(nexts)[absolute, e])
+
+
+def test_a_store_refuses_a_second_kind_of_padding():
+    k, size = 4, 3
+    store = FrameStore(10, 1, k, (k * size,), np.uint8)
+    zero_start = np.zeros((1, k, size), np.uint8)
+    zero_start[0, -1] = 7
+    shifted = np.concatenate([zero_start[:, 1:], np.full((1, 1, size), 8, np.uint8)], axis=1)
+    store.write(zero_start.reshape(1, -1), shifted.reshape(1, -1), np.array([True]))
+    repeat_start = np.full((1, k, size), 9, np.uint8)
+    nxt = np.concatenate([repeat_start[:, 1:], np.full((1, 1, size), 5, np.uint8)], axis=1)
+    with pytest.raises(LabError, match="the same in every episode"):
+        store.write(repeat_start.reshape(1, -1), nxt.reshape(1, -1), np.array([False]))
