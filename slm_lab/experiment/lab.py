@@ -87,9 +87,11 @@ def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict
         check_runnable(spec)
         run_dir = _create_run_dir(spec.name, data_dir)
         return Run(spec, run_dir, _search(spec, run_dir, sets, ray_address))
-    if mode == "dev":
+    if mode == "dev":  # checked first: the first-update probe builds the env and agent too
+        check_runnable(dev_spec(spec))
         spec = fit_first_update(dev_spec(spec), spec.env.max_frame)
-    check_runnable(spec)
+    else:
+        check_runnable(spec)
     run_dir = _create_run_dir(spec.name, data_dir)
     return Run(spec, run_dir, _train(spec, run_dir, mode, sets))
 

@@ -33,7 +33,7 @@ from torch import nn
 from slm_lab.agent.net.base import LayersSpec, Net
 from slm_lab.agent.net.batch_renorm import LazyBatchRenorm1d
 from slm_lab.lib import logger
-from slm_lab.lib.error import LabError
+from slm_lab.lib.error import LabError, did_you_mean
 
 log = logger.get_logger(__name__)
 
@@ -43,7 +43,9 @@ LAB_MODULES: dict[str, type[nn.Module]] = {"LazyBatchRenorm1d": LazyBatchRenorm1
 def _module_class(name: str) -> type[nn.Module]:
     cls = LAB_MODULES.get(name) or getattr(nn, name, None)
     if not (isinstance(cls, type) and issubclass(cls, nn.Module)):
-        raise ValueError(f"unknown module '{name}' in arc (a torch.nn class or {sorted(LAB_MODULES)})")
+        modules = [n for n, c in vars(nn).items() if isinstance(c, type) and issubclass(c, nn.Module)]
+        hint = did_you_mean(name, [*modules, *LAB_MODULES])
+        raise ValueError(f"unknown module '{name}' in arc{hint} (a torch.nn class or {sorted(LAB_MODULES)})")
     return cls
 
 
