@@ -55,6 +55,7 @@ def _main(version: bool = typer.Option(False, "--version", callback=_version, is
     "  slm-lab run my_spec.yaml my_spec train --set env=CartPole-v1\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train --set env.max_frame=20000 --set meta.max_session=1\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME search --ray-address HEAD_IP:6379\n\n"
+    "  slm-lab run SPEC_FILE SPEC_NAME search --tracker mlflow --tracker wandb   # also to MLflow, W&B\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME train@latest --set env.max_frame=200000   # resume, train on\n\n"
     "  slm-lab run SPEC_FILE SPEC_NAME enjoy@latest --episodes 3 --record\n\n"
     "  slm-lab run data/RUN/NAME_t0_spec.json NAME eval@NAME_t0_s1 --episodes 10 --stochastic"))
@@ -80,6 +81,12 @@ def run(
         "spec the run recorded")),
     ray_address: str = typer.Option(None, "--ray-address", envvar="RAY_ADDRESS", help=(
         "search: run on the Ray cluster at this address (e.g. 10.0.0.5:6379) instead of in-process")),
+    trackers: list[str] = typer.Option([], "--tracker", help=(
+        "also log to this experiment tracker: mlflow | wandb (repeatable; as --set meta.trackers=...); "
+        "needs pip install 'slm-lab[trackers]'")),
+    mlflow_uri: str = typer.Option(None, "--mlflow-uri", help=(
+        "the MLflow store or server, e.g. sqlite:///mlflow.db or http://HOST:5000 (switches the mlflow "
+        "tracker on; as --set meta.mlflow_uri=...); unset: MLFLOW_TRACKING_URI, else ./mlflow.db")),
 ) -> None:
     if spec_file is None:
         spec_file, spec_name, mode = DEMO
@@ -88,8 +95,8 @@ def run(
         raise LabError("give SPEC_NAME after SPEC_FILE (or no arguments for the demo)")
     from slm_lab.experiment.lab import run_lab
 
-    run_lab(spec_file, spec_name, mode, _parse_sets(sets), episodes=episodes, record=record,
-            ray_address=ray_address, stochastic=stochastic, use_spec_file=use_spec_file)
+    run_lab(spec_file, spec_name, mode, _tracker_sets(_parse_sets(sets), trackers, mlflow_uri), episodes=episodes,
+            record=record, ray_address=ray_address, stochastic=stochastic, use_spec_file=use_spec_file)
 
 
 @app.command(help=(
@@ -199,6 +206,17 @@ def _parse_sets(sets: list[str]) -> dict[str, str]:
             raise LabError(f"--set expects key=value, got '{item}'")
         pairs[key] = value
     return pairs
+
+
+def _tracker_sets(sets: dict[str, str], trackers: list[str], mlflow_uri: str | None) -> dict[str, str]:
+    """--tracker and --mlflow-uri as the --set keys they stand for, added to any given."""
+    if mlflow_uri:
+        sets["meta.mlflow_uri"] = mlflow_uri
+        trackers = [*trackers, "mlflow"]
+    if trackers:
+        given = [t for t in sets.get("meta.trackers", "").split(",") if t.strip()]
+        sets["meta.trackers"] = ",".join(dict.fromkeys(t.strip() for t in [*given, *trackers]))
+    return sets
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import logging
 import warnings
 from pathlib import Path
 
@@ -72,11 +73,12 @@ class Policy:
 
     def export(self, path: str | Path) -> Path:
         """Write the greedy policy as TorchScript (`.pt`, any other suffix too) or ONNX (`.onnx`,
-        with the `onnx` package installed). Either takes a float32 (uint8 for images) batch of
-        raw observations, input `obs` of shape (batch, *obs_shape), and gives the actions.
+        with the `onnx` and `onnxscript` packages: the `export` extra). Either takes a float32
+        (uint8 for images) batch of raw observations, input `obs` of shape (batch, *obs_shape),
+        and gives the actions; its `policy.json` (an extra file; in ONNX, metadata) describes the spaces.
 
-        TorchScript: `torch.jit.load(path)(torch.as_tensor(obs))`, with only torch installed; its
-        `policy.json` extra file describes the spaces.
+        TorchScript: `torch.jit.load(path)(torch.as_tensor(obs))`, with only torch installed.
+        ONNX: `onnxruntime.InferenceSession(path).run(None, {"obs": obs})[0]`, without torch.
         """
         if self.module is None:
             raise LabError(f"{self.name}: {type(self.algorithm).__name__} has no policy net to export")
@@ -97,11 +99,25 @@ class Policy:
         return path
 
     def _export_onnx(self, module: nn.Module, example: torch.Tensor, path: Path) -> None:
-        if importlib.util.find_spec("onnx") is None:
-            raise LabError(f"exporting {path} to ONNX needs the onnx package: pip install onnx "
-                           f"(or export to TorchScript, a .pt path)")
-        torch.onnx.export(module, (example,), str(path), input_names=["obs"], output_names=["action"],
-                          dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}})
+        """torch's exporter (torch.export, then onnxscript's translation), the batch dim left free,
+        the weights inside the one file."""
+        missing = [m for m in ("onnx", "onnxscript") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise LabError(f"exporting {path} to ONNX needs the {' and '.join(missing)} package(s): pip install "
+                           f"'slm-lab[export]' (or pip install onnx onnxscript; or export to TorchScript, a .pt path)")
+        exporter_log = logging.getLogger("torch.onnx")
+        level = exporter_log.level
+        exporter_log.setLevel(logging.ERROR)  # its warnings name torchvision ops a policy never has
+        try:
+            torch.onnx.export(module, (example,), str(path), input_names=["obs"], output_names=["action"],
+                              dynamic_shapes=({0: torch.export.Dim("batch")},), external_data=False)
+        finally:
+            exporter_log.setLevel(level)
+        import onnx
+
+        model = onnx.load(str(path))
+        onnx.helper.set_model_props(model, {"policy.json": json.dumps(self.describe())})
+        onnx.save(model, str(path))
 
     def _example(self, n: int) -> torch.Tensor:
         rng = np.random.default_rng(0)

@@ -181,5 +181,11 @@ MEANINGS = {
         "search_scheduler": "ASHA early stopping, e.g. `{\"grace_period\": 40000, \"reduction_factor\": 3}` (frames)",
         "random_seed": "seed of session 0 (session s gets random_seed + s); unset: a fresh one, recorded",
         "checkpoint_memory": "also checkpoint a replay memory (up to 2 GiB) so that train@ resumes it",
+        "trackers": ("experiment trackers beside TensorBoard, e.g. `[\"mlflow\", \"wandb\"]` "
+                     "(`pip install 'slm-lab[trackers]'`); each session is one tracker run"),
+        "mlflow_uri": ("MLflow store or server, e.g. `sqlite:///mlflow.db` or `http://HOST:5000`; unset: "
+                       "MLFLOW_TRACKING_URI, else MLflow's default (`mlflow.db` in the working directory)"),
+        "wandb_project": "W&B project; unset: WANDB_PROJECT, else `slm-lab`",
+        "wandb_mode": "W&B mode; unset: WANDB_MODE, else `offline` (no account or network; `wandb sync` uploads)",
     },
 }

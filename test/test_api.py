@@ -120,18 +120,51 @@ def test_export_to_torchscript_acts_as_predict(tmp_path):
         assert exported(torch.from_numpy(obs)).tolist() == policy.predict(obs).tolist()
 
 
-@pytest.mark.skipif(__import__("importlib").util.find_spec("onnx") is not None, reason="onnx is installed")
-def test_onnx_export_without_onnx_says_what_to_install(tmp_path):
+def test_onnx_export_without_its_packages_says_what_to_install(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "onnxscript", None)  # as if not installed: find_spec gives None
     _, spec_path, _, _ = saved_session(tmp_path, crash_spec(1, seed=0))
-    with pytest.raises(LabError, match="needs the onnx package: pip install onnx"):
+    with pytest.raises(LabError, match=r"needs the onnxscript package\(s\): pip install 'slm-lab\[export\]'"):
         slm_lab.load(spec_path).export(tmp_path / "p.onnx")
+    assert not (tmp_path / "p.onnx").exists()
 
 
-def test_onnx_export_runs_in_onnx(tmp_path):
+PENDULUM_PPO = {"name": "c", "agent": {
+    "name": "PPO", "algorithm": {"name": "PPO", "time_horizon": 8, "minibatch_size": 8, "training_epoch": 1},
+    "memory": {"name": "OnPolicyBatchReplay"},
+    "net": {"type": "MLPNet", "hid_layers": [8], "optim_spec": {"name": "Adam", "lr": 1e-3}}},
+    "env": {"name": "Pendulum-v1", "max_frame": 100}, "meta": {"eval_frequency": 50}}
+_RUN_ONNX = """import json, sys
+sys.modules["slm_lab"] = sys.modules["torch"] = None  # the export runs on onnxruntime alone
+import numpy as np, onnxruntime
+session = onnxruntime.InferenceSession("p.onnx")
+obs = np.load("obs.npy")
+print(json.dumps({"policy": json.loads(session.get_modelmeta().custom_metadata_map["policy.json"]),
+                  "actions": [session.run(None, {"obs": obs[:n]})[0].tolist() for n in (1, 5)]}))
+"""
+
+
+@pytest.mark.parametrize("spec_dict", [{**GOOD, "name": "c"}, PENDULUM_PPO], ids=["discrete", "box"])
+def test_onnx_export_acts_as_predict_in_onnxruntime_without_the_lab(spec_dict, tmp_path):
+    """A Discrete and a Box policy, each with the run's observation normalisation."""
     onnx = pytest.importorskip("onnx")
-    _, spec_path, _, _ = saved_session(tmp_path, crash_spec(1, seed=0), always=0)
-    path = slm_lab.load(spec_path).export(tmp_path / "p.onnx")
+    pytest.importorskip("onnxscript")
+    pytest.importorskip("onnxruntime")
+    spec = load_spec_dict(json.loads(json.dumps(spec_dict)))
+    spec.env.normalize_state = True
+    run_dir, spec_path, agent, env = saved_session(tmp_path, spec)
+    env.obs_norm.update(np.random.default_rng(0).normal(0.5, 2.0, (50, *env.state_dim)))
+    checkpoint.save(run_dir.path("model", "c_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
+    policy = slm_lab.load(spec_path)
+    path = policy.export(tmp_path / "p.onnx")
     onnx.checker.check_model(onnx.load(str(path)))
+    obs = np.random.default_rng(1).normal(0.0, 3.0, (5, *env.state_dim)).astype(np.float32)
+    np.save(tmp_path / "obs.npy", obs)
+    out = subprocess.run([sys.executable, "-c", _RUN_ONNX], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["policy"] == policy.describe()
+    for n, actions in zip((1, 5), result["actions"]):
+        np.testing.assert_allclose(actions, policy.predict(obs[:n]), rtol=1e-5, atol=1e-6)
 
 
 def test_version_is_the_package_version():

@@ -22,6 +22,7 @@ from slm_lab.experiment.evaluate import RigorousEval
 from slm_lab.experiment.progress import ProgressLine
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.trackers import Trackers
 from slm_lab.lib import logger, plot, util
 from slm_lab.lib.error import LabError
 from slm_lab.lib.signals import StopRequest
@@ -58,11 +59,18 @@ class Session:
         self.resume_path = run_dir.path("model", f"{self.prename}_resume.pt")
         if resume:
             self._resume()
-        self.tb = util.TensorBoardLogger(str(run_dir.path("log", self.prename)))
+        self.trackers = Trackers(spec, run_dir, trial, session, seed)  # TensorBoard and meta.trackers
         self.progress = ProgressLine(self.prename, self.env.max_frame, active=None if progress else False)
 
     def run(self) -> dict:
         """Train to max_frame; return the session metrics. SIGINT/SIGTERM checkpoint and stop."""
+        try:
+            return self._run()
+        except BaseException:
+            self.trackers.close(status="FAILED")  # after _close (an interruption) it does nothing
+            raise
+
+    def _run(self) -> dict:
         clock, env, agent = self.env.clock, self.env, self.agent
         next_log, next_eval = (_next_multiple(clock.frame, f) for f in (self.log_frequency, self.eval_frequency))
         state = env.reset(seed=self.seed + clock.frame if clock.frame else None)
@@ -99,7 +107,7 @@ class Session:
 
     def _log_checkpoint(self) -> None:
         row = self.agent.metrics.add_row("train")
-        self.tb.log_row(row, row["frame"])
+        self.trackers.log(row, row["frame"])
         loss = f"loss {row['loss']:.4g}" if row["opt_step"] else "no update yet"  # no loss before one
         log.log(logging.DEBUG if self.progress.active else logging.INFO,
                 f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
@@ -152,7 +160,7 @@ class Session:
     def _interrupted(self, signum: int) -> None:
         self._save_dfs()
         self._save_resume()
-        self._close()
+        self._close(status="KILLED")
         raise Interrupted(f"{self.prename} stopped by signal {signum} at frame {self.env.clock.frame}; "
                            f"checkpoint saved, resume with train@{self.run_dir.root}", signum)
 
@@ -169,11 +177,11 @@ class Session:
             log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update (no first "
                         f"batch): its metrics are an untrained agent's; raise env.max_frame or lower what the "
                         f"first batch waits for (training_frequency, training_start_step, time_horizon, batch_size)")
-        self._close()
+        self._close(metrics)
         return metrics
 
-    def _close(self) -> None:
-        self.tb.close()
+    def _close(self, metrics: dict | None = None, status: str = "FINISHED") -> None:
+        self.trackers.close(metrics, self.env.clock.frame, status)
         self.env.close()
         if self.rigorous_eval:
             self.rigorous_eval.close()

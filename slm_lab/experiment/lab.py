@@ -16,6 +16,7 @@ from slm_lab.experiment import resume
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.trackers import prepare as prepare_trackers
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
 from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
@@ -133,6 +134,7 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
     start = time.perf_counter()
     try:  # removed after the run, so that a later run in this process does not log into this one
+        spec = prepare_trackers(spec)
         if not resume:
             run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
         log.info(f"{mode} {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, "
@@ -150,6 +152,7 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
     start = time.perf_counter()
     try:
+        spec = prepare_trackers(spec)
         run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
         log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
                  f"searched key(s), max_trial {spec.meta.max_trial}) → {run_dir.root}")

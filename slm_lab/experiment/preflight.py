@@ -15,6 +15,7 @@ from collections.abc import Iterator
 
 from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
+from slm_lab.experiment.trackers import check_trackers
 from slm_lab.lib import logger
 from slm_lab.lib.error import LabError, SpecError
 from slm_lab.spec import Spec
@@ -36,7 +37,8 @@ def _quiet() -> Iterator[None]:
 
 def check_runnable(spec: Spec) -> None:
     """Build the spec's env and agent once, on the CPU, and close them; a SpecError naming the spec
-    file and name if they do not fit."""
+    file and name if they do not fit; first, that the packages of its `meta.trackers` are installed."""
+    check_trackers(spec)
     probe = spec.model_copy(deep=True)
     for net_spec in (probe.agent.net, probe.agent.critic_net):
         if net_spec is not None and getattr(net_spec, "gpu", False):

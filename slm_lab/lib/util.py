@@ -182,6 +182,20 @@ def get_ts() -> str:
     return datetime.now().strftime(FILE_TS_FORMAT)
 
 
+def finite_scalars(row: Mapping[str, Any]) -> dict[str, float | int]:
+    """The finite numbers of a metrics row, as plain Python numbers: what the loggers plot.
+
+    nan marks "not measured yet" (e.g. no finished episode), so it is left out, not plotted.
+    """
+    scalars = {}
+    for key, val in row.items():
+        if isinstance(val, np.generic) or (isinstance(val, torch.Tensor) and val.numel() == 1):
+            val = val.item()
+        if isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val):
+            scalars[key] = val
+    return scalars
+
+
 class TensorBoardLogger:
     """Scalars of metrics rows into TensorBoard event files under `log_dir`."""
 
@@ -191,15 +205,9 @@ class TensorBoardLogger:
         self.writer = SummaryWriter(log_dir=str(log_dir))
 
     def log_row(self, row: Mapping[str, Any], step: int, prefix: str = "") -> None:
-        """Add each finite numeric value of `row` as scalar `{prefix}{key}` at `step`.
-
-        nan marks "not measured yet" (e.g. no finished episode), so it is skipped, not plotted.
-        """
-        for key, val in row.items():
-            if isinstance(val, np.generic) or (isinstance(val, torch.Tensor) and val.numel() == 1):
-                val = val.item()
-            if isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val):
-                self.writer.add_scalar(f"{prefix}{key}", val, global_step=step)
+        """Add each finite numeric value of `row` as scalar `{prefix}{key}` at `step`."""
+        for key, val in finite_scalars(row).items():
+            self.writer.add_scalar(f"{prefix}{key}", val, global_step=step)
 
     def close(self) -> None:
         self.writer.flush()

@@ -87,3 +87,16 @@ class MetaSpec(SpecModel):
     search_scheduler: dict[str, Any] | None = None
     random_seed: int | None = None
     checkpoint_memory: bool = False  # also checkpoint a replay memory for train@ (size-checked)
+    # experiment trackers beside TensorBoard (slm_lab/experiment/trackers.py), each an optional extra
+    trackers: list[Literal["mlflow", "wandb"]] = Field(default_factory=list)
+    mlflow_uri: str | None = None  # unset: MLFLOW_TRACKING_URI, else MLflow's default store
+    wandb_project: str | None = None  # unset: WANDB_PROJECT, else "slm-lab"
+    wandb_mode: Literal["offline", "online"] | None = None  # unset: WANDB_MODE, else offline
+
+    @field_validator("trackers", mode="before")
+    @classmethod
+    def _tracker_names(cls, value: Any) -> Any:
+        """`--set meta.trackers=mlflow,wandb` gives a string: its comma-separated names, each once."""
+        if isinstance(value, str):
+            value = [name.strip() for name in value.split(",") if name.strip()]
+        return list(dict.fromkeys(value)) if isinstance(value, list) else value
