@@ -171,3 +171,23 @@ def test_a_tracker_that_fails_is_dropped_and_the_others_go_on(tmp_path, mlflow_u
     trackers.log({"loss": 0.25}, step=20)
     trackers.close({"strength": 1.0}, step=20)
     assert list((run_dir.root / "log" / "lost_t0_s0").glob("events.out.tfevents.*"))
+
+
+def test_a_session_that_fails_ends_its_run_failed_with_what_it_logged(tmp_path, mlflow_uri):
+    from mlflow import MlflowClient
+
+    from slm_lab.experiment.control import Trial
+    from slm_lab.lib.error import LabError
+
+    spec = load_spec_dict({**SPEC, "name": "nan", "env": {"name": "test.experiment.crash_env:NanReward",
+                                                          "max_frame": 600},
+                           "meta": {"eval_frequency": 50, "random_seed": 0, "trackers": ["mlflow"],
+                                    "mlflow_uri": mlflow_uri}})
+    run_dir = RunDir.create("nan", tmp_path)
+    with pytest.raises(LabError, match="nan_t0_s0: .*the last good checkpoint"):
+        Trial(spec, run_dir).run()  # rewards turn NaN after 300 steps: the update stops the session
+    client = MlflowClient(mlflow_uri)
+    (run,) = client.search_runs([client.get_experiment_by_name("nan").experiment_id])
+    assert run.info.status == "FAILED" and run.info.run_name == "nan_t0_s0"
+    steps = [m.step for m in client.get_metric_history(run.info.run_id, "frame")]
+    assert steps[:6] == [50, 100, 150, 200, 250, 300] and max(steps) < 600
