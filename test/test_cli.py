@@ -185,7 +185,7 @@ def test_run_help_lists_every_mode_and_option():
                  "eval@{run_dir|latest|session_spec_file}"):
         assert mode in result.output, mode
     for option in ("--set", "--episodes", "--record", "--stochastic", "--use-spec-file", "--ray-address",
-                   "env.max_frame"):
+                   "--tracker", "--mlflow-uri", "env.max_frame"):
         assert option in result.output, option
 
 

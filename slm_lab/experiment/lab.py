@@ -86,11 +86,13 @@ def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict
 
         check_search(spec)
         check_runnable(spec)
+        spec = prepare_trackers(spec)
         run_dir = _create_run_dir(spec.name, data_dir)
         return Run(spec, run_dir, _search(spec, run_dir, sets, ray_address))
     if mode == "dev":
         spec = fit_first_update(dev_spec(spec), spec.env.max_frame)
     check_runnable(spec)
+    spec = prepare_trackers(spec)  # a bad MLflow store stops the run here, before its folder is made
     run_dir = _create_run_dir(spec.name, data_dir)
     return Run(spec, run_dir, _train(spec, run_dir, mode, sets))
 
@@ -134,7 +136,6 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
     start = time.perf_counter()
     try:  # removed after the run, so that a later run in this process does not log into this one
-        spec = prepare_trackers(spec)
         if not resume:
             run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode=mode, sets=sets or {})
         log.info(f"{mode} {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, "
@@ -152,7 +153,6 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
     start = time.perf_counter()
     try:
-        spec = prepare_trackers(spec)
         run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
         log.info(f"search {spec.name} ({spec.agent.algorithm.name} on {spec.env.name}, {len(spec.search)} "
                  f"searched key(s), max_trial {spec.meta.max_trial}) → {run_dir.root}")

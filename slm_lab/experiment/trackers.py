@@ -63,6 +63,9 @@ def prepare(spec: Spec) -> Spec:
 
 
 class Tracker(Protocol):
+    """One run of one tracker: a row's scalars at a step (the frame), then the end of the run with
+    the session metrics and a status: FINISHED, KILLED (a signal) or FAILED (a crash)."""
+
     def log(self, scalars: Mapping[str, float], step: int) -> None: ...
 
     def finish(self, summary: Mapping[str, float], step: int, status: str) -> None: ...

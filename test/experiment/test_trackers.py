@@ -191,3 +191,14 @@ def test_a_session_that_fails_ends_its_run_failed_with_what_it_logged(tmp_path, 
     assert run.info.status == "FAILED" and run.info.run_name == "nan_t0_s0"
     steps = [m.step for m in client.get_metric_history(run.info.run_id, "frame")]
     assert steps[:6] == [50, 100, 150, 200, 250, 300] and max(steps) < 600
+
+
+def test_an_mlflow_store_that_cannot_be_used_stops_the_run_before_its_folder(tmp_path):
+    pytest.importorskip("mlflow")
+    from slm_lab.experiment import lab
+    from slm_lab.lib.error import LabError
+
+    with pytest.raises(LabError, match=r"^MLflow store nosuch://x \(meta.mlflow_uri\): .*unsupported URI 'nosuch://x'"):
+        lab.run_lab({"s": SPEC}, "s", "train", {"meta.mlflow_uri": "nosuch://x", "meta.trackers": "mlflow"},
+                    data_dir=tmp_path / "data")
+    assert not (tmp_path / "data").exists()
