@@ -121,9 +121,10 @@ def test_export_to_torchscript_acts_as_predict(tmp_path):
 
 
 def test_onnx_export_without_its_packages_says_what_to_install(tmp_path, monkeypatch):
-    monkeypatch.setitem(sys.modules, "onnxscript", None)  # as if not installed: find_spec gives None
+    for module in ("onnx", "onnxscript"):
+        monkeypatch.setitem(sys.modules, module, None)  # as if not installed: find_spec gives None
     _, spec_path, _, _ = saved_session(tmp_path, crash_spec(1, seed=0))
-    with pytest.raises(LabError, match=r"needs the onnxscript package\(s\): pip install 'slm-lab\[export\]'"):
+    with pytest.raises(LabError, match=r"needs the onnx and onnxscript package\(s\): pip install 'slm-lab\[export\]'"):
         slm_lab.load(spec_path).export(tmp_path / "p.onnx")
     assert not (tmp_path / "p.onnx").exists()
 
