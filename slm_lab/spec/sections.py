@@ -99,4 +99,6 @@ class MetaSpec(SpecModel):
         """`--set meta.trackers=mlflow,wandb` gives a string: its comma-separated names, each once."""
         if isinstance(value, str):
             value = [name.strip() for name in value.split(",") if name.strip()]
-        return list(dict.fromkeys(value)) if isinstance(value, list) else value
+        if isinstance(value, list) and all(isinstance(name, str) for name in value):
+            return list(dict.fromkeys(value))
+        return value  # anything else: pydantic's own error

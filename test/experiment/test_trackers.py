@@ -154,6 +154,8 @@ def test_trackers_from_set_are_comma_separated_names():
     expected = r"key 'meta.trackers\[0\]': expected one of 'mlflow' or 'wandb', got 'tensorboard'"
     with pytest.raises(SpecError, match=expected):
         load_spec({"s": SPEC}, "s", {"meta.trackers": "tensorboard"})
+    with pytest.raises(SpecError, match=r"key 'meta.trackers\[0\]': expected one of 'mlflow' or 'wandb'"):
+        load_spec_dict({**SPEC, "meta": {"trackers": [{"name": "mlflow"}]}})
 
 
 def test_a_tracker_that_fails_is_dropped_and_the_others_go_on(tmp_path, mlflow_uri, caplog):
