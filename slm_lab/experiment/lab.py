@@ -16,6 +16,7 @@ from slm_lab.experiment import resume
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.trackers import prepare as prepare_trackers
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
 from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
@@ -85,6 +86,7 @@ def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict
 
         check_search(spec)
         check_runnable(spec)
+        spec = prepare_trackers(spec)
         run_dir = _create_run_dir(spec.name, data_dir)
         return Run(spec, run_dir, _search(spec, run_dir, sets, ray_address))
     if mode == "dev":  # checked first: the first-update probe builds the env and agent too
@@ -92,6 +94,7 @@ def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict
         spec = fit_first_update(dev_spec(spec), spec.env.max_frame)
     else:
         check_runnable(spec)
+    spec = prepare_trackers(spec)  # a bad MLflow store stops the run here, before its folder is made
     run_dir = _create_run_dir(spec.name, data_dir)
     return Run(spec, run_dir, _train(spec, run_dir, mode, sets))
 
