@@ -47,7 +47,7 @@ class MeanBaselineReinforce(Algorithm):
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, float("nan")).numpy()
 
     def train(self):
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         a, batch = self.algorithm_spec, self.memory.sample()
         valid = batch["valid"]  # OnPolicyReplay: the steps of finished episodes

@@ -11,14 +11,14 @@ from slm_lab.agent.metrics import MetricsTracker
 
 
 class Agent:
-    """Acts in a (vector) env, stores what it saw and trains when its memory says so.
+    """Acts in a (vector) env, stores what it saw and trains when its algorithm's schedule says so.
 
     `global_nets` makes it a Hogwild worker of a trial's one global agent (book ch. 8).
     """
 
     def __init__(self, spec, env, global_nets=None):
         agent_spec = spec.agent
-        self.memory = MEMORIES[agent_spec.memory.name](agent_spec.memory, agent_spec.algorithm, env)
+        self.memory = MEMORIES[agent_spec.memory.name](agent_spec.memory, env)
         self.algorithm = ALGORITHMS[agent_spec.algorithm.name](spec, self.memory, env, global_nets)
         self.metrics = MetricsTracker(env, self.algorithm, separate_eval=bool(spec.meta.rigorous_eval))
 

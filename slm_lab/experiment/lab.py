@@ -204,7 +204,7 @@ def first_update_frame(spec: Spec, limit: int) -> int | None:
             action = agent.act(state)
             next_state, reward, terminated, truncated, info = env.step(action)
             agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
-            if agent.memory.ready:
+            if agent.algorithm.schedule.due(agent.memory):
                 return env.clock.frame
             state = next_state
         return None

@@ -34,7 +34,7 @@ def test_agent_builds_the_memory_and_algorithm_its_spec_names():
     agent = random_agent()
     assert isinstance(agent.memory, OnPolicyBatchReplay) and isinstance(agent.algorithm, Random)
     assert agent.algorithm.memory is agent.memory and agent.memory.env is agent.algorithm.env
-    assert agent.memory.capacity == 2  # the memory read the algorithm's training_frequency
+    assert agent.algorithm.schedule.unit == "step" and agent.algorithm.schedule.every == 2  # training_frequency
     assert agent.metrics.algorithm is agent.algorithm and agent.metrics.env is agent.algorithm.env
     agent = reinforce_agent()
     assert isinstance(agent.memory, OnPolicyReplay) and isinstance(agent.algorithm, Reinforce)

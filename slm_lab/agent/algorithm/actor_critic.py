@@ -23,7 +23,7 @@ import torch
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.reinforce import Reinforce
-from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
 from slm_lab.agent.net.base import actor_critic_specs
 from slm_lab.lib import math_util
@@ -103,12 +103,12 @@ class ActorCritic(Reinforce):
         self.v_norm = RunningStd() if a.normalize_v_targets else None
         self.adv_scale = PercentileScale() if a.normalize_advantages == "percentile" else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
-        self._set_rollout(a.num_step_returns or a.training_frequency)
 
-    def _set_rollout(self, steps: int) -> None:
-        """A batch memory trains every `steps` vector steps: the rollout the targets span."""
-        if isinstance(self.memory, OnPolicyBatchReplay) and not isinstance(self.memory, OnPolicyReplay):
-            self.memory.capacity = steps
+    def train_schedule(self) -> TrainSchedule:
+        """On a memory of vector steps, a rollout of num_step_returns steps when given."""
+        a = self.algorithm_spec
+        every = (a.num_step_returns or a.training_frequency) if self.memory.unit == "step" else a.training_frequency
+        return TrainSchedule.of(self.memory, every)
 
     def _build_nets(self, net_spec, env) -> None:
         pd_dim = policy_util.get_pdparam_dim(self.algorithm_spec.action_pdtype, env.action_space)
@@ -210,7 +210,7 @@ class ActorCritic(Reinforce):
         return self.memory.sample()
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         batch = self.sample()
         valid = batch.get("valid")  # an episodic memory's steps of finished episodes

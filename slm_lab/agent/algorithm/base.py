@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 import torch
 
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.spec.base import ScheduleSpec, SpecModel
 
 if TYPE_CHECKING:
@@ -53,6 +54,12 @@ class Algorithm(ABC):
         self.lr_schedulers: dict[str, object] = {}
         self.loss = NAN
         self.grad_norm = NAN
+        self.schedule = self.train_schedule()
+
+    def train_schedule(self) -> TrainSchedule:
+        """When to train: every `training_frequency` of the memory's unit (train_schedule.py);
+        an algorithm with other keys for it (time_horizon, training_iter) overrides this."""
+        return TrainSchedule.of(self.memory, self.algorithm_spec.training_frequency)
 
     def add_net(self, name: str, net_spec, in_dim, out_dim, spectral_norm: bool = False) -> torch.nn.Module:
         """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler.
@@ -85,7 +92,7 @@ class Algorithm(ABC):
 
     @abstractmethod
     def train(self) -> torch.Tensor:
-        """Train when the memory says so; return the loss (nan when no training happened)."""
+        """Train when `self.schedule` is due; return the loss (nan when no training happened)."""
 
     def update(self) -> None:
         """Per-step bookkeeping: schedules, target networks."""

@@ -12,9 +12,9 @@ Truncated steps bootstrap from the final observation (Pardo et al. 2018); termin
 With PrioritizedReplay the per-transition loss is weighted by the importance-sampling weights
 and |y − Q(s, a)| becomes the new priorities.
 
-Schedule keys keep the original lab's meaning: training is due every `training_frequency`
-transitions (a vector step adds num_envs) after `training_start_step` transitions (the memory
-decides); each time, `training_iter` batches are sampled and each is trained on
+Schedule keys keep the original lab's meaning (train_schedule.py): training is due every
+`training_frequency` transitions (a vector step adds num_envs) after `training_start_step`
+transitions are stored; each time, `training_iter` batches are sampled and each is trained on
 `training_batch_iter` times. The target net is updated every `net.update_frequency` frames:
 "replace" copies the net, "polyak" sets target ← polyak_coef · net + (1 − polyak_coef) · target.
 """
@@ -26,6 +26,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.sarsa import SARSA
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import NETS, net_util
 
 
@@ -41,6 +42,11 @@ class VanillaDQN(SARSA):
         super().__init__(spec, memory, env, global_nets)
         # elementwise, so that PER's importance-sampling weights can weigh each transition
         self.loss_fn = net_util.get_loss_fn({**spec.agent.net.loss_spec, "reduction": "none"})
+
+    def train_schedule(self) -> TrainSchedule:
+        a = self.algorithm_spec
+        return TrainSchedule.of(self.memory, a.training_frequency, a.training_start_step, a.training_iter,
+                                a.training_batch_iter)
 
     @property
     def select_net(self) -> torch.nn.Module:
@@ -68,20 +74,20 @@ class VanillaDQN(SARSA):
         return loss, (target - q_sa.detach()).abs()
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
-        a = self.algorithm_spec
+        sched = self.schedule
         total = torch.zeros((), device=self.device)
-        for batch in self.memory.sample_batches(a.training_iter):
+        for batch in self.memory.sample_batches(sched.iters):
             batch = self.to_device(batch)
-            for _ in range(a.training_batch_iter):
+            for _ in range(sched.batch_iters):
                 loss, td_error = self.calc_q_loss(batch)
                 self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"],
                                                      self.clock)
                 total += loss.detach()
                 if hasattr(self.memory, "update_priorities"):
                     self.memory.update_priorities(td_error)
-        self.loss = total / (a.training_iter * a.training_batch_iter)
+        self.loss = total / (sched.iters * sched.batch_iters)
         return self.loss
 
 

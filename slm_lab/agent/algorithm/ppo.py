@@ -18,7 +18,8 @@ from pydantic import Field
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.actor_critic import ActorCritic
 from slm_lab.agent.algorithm.base import NAN
-from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
+from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay
 from slm_lab.lib import math_util
 from slm_lab.lib.error import LabError
 from slm_lab.spec.base import ScheduleSpec
@@ -49,11 +50,14 @@ class PPO(ActorCritic):
         clip_val_loss: bool = False  # the book's name for clip_vloss
 
     def __init__(self, spec, memory, env, global_nets=None):
-        if not isinstance(memory, OnPolicyBatchReplay) or isinstance(memory, OnPolicyReplay):
+        if not isinstance(memory, OnPolicyBatchReplay):
             raise LabError(f"{type(self).__name__} needs memory OnPolicyBatchReplay, got {type(memory).__name__}")
         super().__init__(spec, memory, env, global_nets)
         self.clip_eps = policy_util.Schedule(self.algorithm_spec.clip_eps_spec)
-        self._set_rollout(self.algorithm_spec.time_horizon)
+
+    def train_schedule(self) -> TrainSchedule:
+        """A rollout every time_horizon vector steps."""
+        return TrainSchedule.of(self.memory, self.algorithm_spec.time_horizon)
 
     @torch.no_grad()
     def rollout_batch(self) -> dict[str, torch.Tensor]:
@@ -85,7 +89,7 @@ class PPO(ActorCritic):
         return policy_loss, val_loss
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         a, data = self.algorithm_spec, self.rollout_batch()
         n = data["advs"].shape[0]

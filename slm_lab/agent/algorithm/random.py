@@ -19,6 +19,6 @@ class Random(Algorithm):
         return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
 
     def train(self) -> torch.Tensor:
-        if self.memory.ready:
+        if self.schedule.due(self.memory):
             self.memory.sample()  # on-policy data is discarded unused
         return NAN

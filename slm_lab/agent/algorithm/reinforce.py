@@ -40,7 +40,7 @@ class Reinforce(Algorithm):
         return action.numpy()
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         a, batch = self.algorithm_spec, self.memory.sample()
         valid = batch.get("valid", torch.ones_like(batch["dones"]))  # steps of finished episodes

@@ -29,6 +29,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import NETS, net_util, weights
 from slm_lab.agent.net.optim_step import optim_step
 from slm_lab.lib import logger, math_util
@@ -72,7 +73,7 @@ def symlog_loss(loss_fn, q: torch.Tensor, y: torch.Tensor, symlog: bool) -> torc
 
 class SoftActorCritic(Algorithm):
     class Spec(AlgorithmSpec):
-        training_start_step: int | None = None  # frames of random actions first (read by Replay)
+        training_start_step: int | None = None  # frames of random actions, then training; None: batch_size
         training_iter: int | None = Field(None, ge=1)  # gradient steps per training; None: num_envs
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
         target_entropy: float | Literal["auto"] = "auto"
@@ -89,14 +90,18 @@ class SoftActorCritic(Algorithm):
         super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.is_discrete = env.is_discrete
-        self.training_iter = a.training_iter or env.num_envs  # one gradient step per frame
-        self.training_start_step = memory.batch_size if a.training_start_step is None else a.training_start_step
         self._init_action_scale(env.action_space)
         self.net = self.add_net("net", spec.agent.net, env.state_dim,
                                 policy_util.get_pdparam_dim(a.action_pdtype, env.action_space))
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
+
+    def train_schedule(self) -> TrainSchedule:
+        """training_iter gradient steps a training, one per frame (num_envs) by default."""
+        a = self.algorithm_spec
+        return TrainSchedule.of(self.memory, a.training_frequency, a.training_start_step,
+                                a.training_iter or self.env.num_envs)
 
     def _init_action_scale(self, space) -> None:
         if self.is_discrete:
@@ -151,7 +156,7 @@ class SoftActorCritic(Algorithm):
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
-        if self.clock.frame < self.training_start_step:
+        if self.clock.frame < self.schedule.start:
             return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
         u = self.action_pd(torch.from_numpy(state)).sample()
         return (u if self.is_discrete else self.squash(u)).numpy()
@@ -217,12 +222,12 @@ class SoftActorCritic(Algorithm):
     # --- training ---
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         total = torch.zeros(())
-        for batch in self.memory.sample_batches(self.training_iter):
+        for batch in self.memory.sample_batches(self.schedule.iters):
             total += self.train_step(batch)
-        self.loss = total / self.training_iter
+        self.loss = total / self.schedule.iters
         return self.loss
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:

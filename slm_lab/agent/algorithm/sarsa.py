@@ -85,7 +85,7 @@ class SARSA(Algorithm):
         return self.loss_fn(q_sa, target)
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         batch = self.to_device(self.memory.sample())
         loss = self.calc_q_loss(batch)

@@ -50,7 +50,7 @@ class SIL(ActorCritic):
         return batch
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         loss = super().train()
         if self.sil_replay.ready:

@@ -1,9 +1,13 @@
-"""The Memory interface (docs/ARCHITECTURE.md §7): store transition batches, sample, decide when to train."""
+"""The Memory interface (docs/ARCHITECTURE.md §7): a store of transition batches that samples them.
+
+A memory decides nothing: it says what it counts (`unit`, `count`) and the algorithm's
+`TrainSchedule` (agent/algorithm/train_schedule.py) decides when that makes a training.
+"""
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 import torch
@@ -19,10 +23,13 @@ class MemorySpec(SpecModel):
 
 class Memory(ABC):
     Spec: ClassVar[type[MemorySpec]] = MemorySpec
+    # what `count` counts: finished episodes, vector steps or transitions (frames)
+    unit: ClassVar[Literal["episode", "step", "frame"]]
 
-    def __init__(self, memory_spec: MemorySpec, algorithm_spec, env):
+    def __init__(self, memory_spec: MemorySpec, env):
         self.memory_spec = memory_spec
         self.env = env
+        self.num_envs = env.num_envs
 
     @abstractmethod
     def update(self, state: np.ndarray, action: np.ndarray, reward: np.ndarray,
@@ -35,5 +42,5 @@ class Memory(ABC):
 
     @property
     @abstractmethod
-    def ready(self) -> bool:
-        """True when the algorithm should train now."""
+    def count(self) -> int:
+        """Units stored: since the last sample for a memory that a sample clears, else since the start."""

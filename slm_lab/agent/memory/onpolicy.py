@@ -1,7 +1,9 @@
 """On-policy memories (book ch. 2): experience is used for one update, then discarded.
 
-Both store batched transitions in preallocated numpy arrays laid out (time, env, ...), so the
-algorithm can compute returns along time for every env at once.
+Both store batched transitions in numpy arrays laid out (time, env, ...), so the algorithm can
+compute returns along time for every env at once; the arrays double when full. They are two
+stores on one base: `OnPolicyBatchReplay` counts vector steps and hands over all of them,
+`OnPolicyReplay` counts finished episodes and hands over those (`valid`).
 """
 
 from __future__ import annotations
@@ -15,40 +17,48 @@ from slm_lab.agent.memory.sil import SILReplayKeys
 KEYS = ("states", "actions", "rewards", "next_states", "terminateds", "truncateds")
 
 
-class OnPolicyBatchReplay(Memory):
-    """Trains every `training_frequency` vector steps on the whole batch, then clears.
+class OnPolicyMemory(Memory):
+    """(time, env, ...) arrays of `capacity` rows, made on the first update, doubled when full."""
+
+    class Spec(MemorySpec, SILReplayKeys):
+        pass
+
+    def __init__(self, memory_spec: MemorySpec, env, capacity: int):
+        super().__init__(memory_spec, env)
+        self.capacity = capacity
+        self.buffers: dict[str, np.ndarray] | None = None
+
+    def _write(self, rows: np.ndarray | int, cols: np.ndarray | slice, values: tuple[np.ndarray, ...]) -> None:
+        if self.buffers is None:
+            self.buffers = {k: np.zeros((self.capacity, *np.shape(v)), dtype=_dtype(v)) for k, v in zip(KEYS, values)}
+        if np.max(rows) >= self.capacity:
+            for k, b in self.buffers.items():
+                self.buffers[k] = np.concatenate([b, np.zeros_like(b)])
+            self.capacity *= 2
+        for k, v in zip(KEYS, values):
+            self.buffers[k][rows, cols] = v
+
+
+class OnPolicyBatchReplay(OnPolicyMemory):
+    """Every vector step since the last sample; `sample` hands them all over and clears.
 
     Episodes may be cut at the batch's edges; `truncateds` marks nothing there, so returns
     computed from such a batch treat its last step as the horizon (as the original lab did).
     """
 
-    class Spec(MemorySpec, SILReplayKeys):
-        pass
+    unit = "step"
 
-    def __init__(self, memory_spec: MemorySpec, algorithm_spec, env):
-        super().__init__(memory_spec, algorithm_spec, env)
-        self.capacity = self._capacity(algorithm_spec)
-        self.num_envs = env.num_envs
-        self.buffers: dict[str, np.ndarray] | None = None  # made on the first update
+    def __init__(self, memory_spec: MemorySpec, env, capacity: int = 16):
+        super().__init__(memory_spec, env, capacity)
         self.head = 0
 
-    def _capacity(self, algorithm_spec) -> int:
-        return algorithm_spec.training_frequency
-
-    def _allocate(self, values: tuple[np.ndarray, ...], capacity: int) -> dict[str, np.ndarray]:
-        return {k: np.zeros((capacity, *np.shape(v)), dtype=_dtype(v)) for k, v in zip(KEYS, values)}
-
     def update(self, state, action, reward, next_state, terminated, truncated) -> None:
-        values = (state, action, reward, next_state, terminated, truncated)
-        if self.buffers is None:
-            self.buffers = self._allocate(values, self.capacity)
-        for k, v in zip(KEYS, values):
-            self.buffers[k][self.head] = v
+        self._write(self.head, slice(None), (state, action, reward, next_state, terminated, truncated))
         self.head += 1
 
     @property
-    def ready(self) -> bool:
-        return self.head >= self.capacity
+    def count(self) -> int:
+        return self.head
 
     def sample(self) -> dict[str, torch.Tensor]:
         """The stored steps as (T, num_envs, ...) tensors; clears the memory."""
@@ -58,43 +68,29 @@ class OnPolicyBatchReplay(Memory):
         return batch
 
 
-class OnPolicyReplay(OnPolicyBatchReplay):
-    """Episodic memory (book ch. 2, REINFORCE): trains once `training_frequency` episodes finished.
+class OnPolicyReplay(OnPolicyMemory):
+    """Episodic memory (book ch. 2, REINFORCE): counts the episodes finished since the last sample.
 
     Each env fills its own column, so envs whose episodes end at different steps stay aligned.
     At sampling, an env's unfinished episode is kept for the next batch; `valid` marks the steps
     of finished episodes, the only ones whose Monte Carlo returns are known.
     """
 
-    class Spec(MemorySpec, SILReplayKeys):
-        pass
+    unit = "episode"
 
-    def _capacity(self, algorithm_spec) -> int:
-        self.training_frequency = algorithm_spec.training_frequency
+    def __init__(self, memory_spec: MemorySpec, env, capacity: int = 1024):
+        super().__init__(memory_spec, env, capacity)
+        self.heads = np.zeros(self.num_envs, dtype=np.int64)
         self.finished = 0
-        return 1024
 
     def update(self, state, action, reward, next_state, terminated, truncated) -> None:
-        values = (state, action, reward, next_state, terminated, truncated)
-        if self.buffers is None:
-            self.buffers = self._allocate(values, self.capacity)
-            self.heads = np.zeros(self.num_envs, dtype=np.int64)
-        if self.heads.max() >= self.capacity:
-            self._grow()
-        cols = np.arange(self.num_envs)
-        for k, v in zip(KEYS, values):
-            self.buffers[k][self.heads, cols] = v
+        self._write(self.heads, np.arange(self.num_envs), (state, action, reward, next_state, terminated, truncated))
         self.heads += 1
         self.finished += int(np.count_nonzero(terminated | truncated))
 
-    def _grow(self) -> None:
-        for k, b in self.buffers.items():
-            self.buffers[k] = np.concatenate([b, np.zeros_like(b)])
-        self.capacity *= 2
-
     @property
-    def ready(self) -> bool:
-        return self.finished >= self.training_frequency
+    def count(self) -> int:
+        return self.finished
 
     def sample(self) -> dict[str, torch.Tensor]:
         """Finished episodes as (T, num_envs, ...) tensors with a `valid` mask; keeps the rest."""

@@ -72,8 +72,8 @@ class PrioritizedReplay(Replay):
         beta: float = Field(0.4, ge=0.0, le=1.0)
         beta_anneal_frame: int | None = Field(None, ge=1)
 
-    def __init__(self, memory_spec: Spec, algorithm_spec, env):
-        super().__init__(memory_spec, algorithm_spec, env)
+    def __init__(self, memory_spec: Spec, env):
+        super().__init__(memory_spec, env)
         self.alpha, self.epsilon = memory_spec.alpha, memory_spec.epsilon
         self.importance_sampling = memory_spec.importance_sampling
         self.beta_start = memory_spec.beta

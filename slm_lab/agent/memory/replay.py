@@ -12,9 +12,9 @@ once (frames.py): each frame once, not k times plus final stacks, the stacks reb
 time, bit-identical. That is the default wherever the env says it stacks frames
 (`env.frame_op_len`) and does not normalise states; `frame_once: false` turns it off.
 
-Training is due (`ready`) when the count of stored transitions passes a multiple of the
-algorithm's `training_frequency` and exceeds `training_start_step` (default: batch_size), as in
-the original lab, which counted transitions, so a vector step adds num_envs of them.
+The replay counts transitions (`unit` "frame", `count` = transitions stored since the start, a
+vector step adds num_envs), as the original lab did; the algorithm's TrainSchedule turns that
+count into training.
 """
 
 from __future__ import annotations
@@ -57,16 +57,14 @@ class Replay(Memory):
             """The original files write sizes like 1e6."""
             return int(v) if isinstance(v, float) and v.is_integer() else v
 
-    def __init__(self, memory_spec: Spec, algorithm_spec, env):
-        super().__init__(memory_spec, algorithm_spec, env)
+    unit = "frame"
+
+    def __init__(self, memory_spec: Spec, env):
+        super().__init__(memory_spec, env)
         self.batch_size = memory_spec.batch_size
         self.use_cer = memory_spec.use_cer
-        self.num_envs = env.num_envs
         self.rows = max(1, memory_spec.max_size // self.num_envs)  # time rows of the ring
         self.max_size = self.rows * self.num_envs
-        self.training_frequency = max(1, getattr(algorithm_spec, "training_frequency", 1))
-        start = getattr(algorithm_spec, "training_start_step", None)
-        self.training_start_step = self.batch_size if start is None else start
         self.state_dtype = self._state_dtype(memory_spec.state_dtype, env)
         self.frame_op_len = self._frame_op_len(memory_spec.frame_once, env)  # None: whole states
         self.buffers: dict[str, np.ndarray] | None = None  # made on the first update
@@ -75,7 +73,6 @@ class Replay(Memory):
         self.size = 0  # filled time rows
         self.seen_size = 0  # transitions seen since the start
         self.last_sample_seen = 0  # seen_size at the last sample (CER)
-        self._ready = False
         self.batch_idxs: np.ndarray | None = None  # flat row*num_envs + env of the last sample
 
     @staticmethod
@@ -133,17 +130,11 @@ class Replay(Memory):
         b["truncateds"][t] = truncated
         self.head = (t + 1) % self.rows
         self.size = min(self.size + 1, self.rows)
-        self._count(self.num_envs)
-
-    def _count(self, n: int) -> None:
-        """Training is due when a multiple of training_frequency was passed by these n transitions."""
-        f, before = self.training_frequency, self.seen_size
-        self.seen_size += n
-        self._ready = self.seen_size > self.training_start_step and self.seen_size // f > before // f
+        self.seen_size += self.num_envs
 
     @property
-    def ready(self) -> bool:
-        return self._ready
+    def count(self) -> int:
+        return self.seen_size
 
     @property
     def nbytes(self) -> int:

@@ -47,7 +47,7 @@ def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
     agent = make_agent(spec)
     env, alg = agent.algorithm.env, agent.algorithm
     state = env.reset()
-    while not agent.memory.ready:
+    while not agent.algorithm.schedule.due(agent.memory):
         action = agent.act(state)
         next_state, reward, terminated, truncated, info = env.step(action)
         agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
@@ -62,7 +62,7 @@ def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
 
 def test_nstep_sets_the_rollout_length():
     agent = make_agent(cartpole_spec(a2c(num_step_returns=5, training_frequency=32), A2C_NET, max_frame=100))
-    assert agent.memory.capacity == 5
+    assert agent.algorithm.schedule.every == 5
 
 
 @pytest.mark.parametrize("shared, use_same_optim, lrs", [

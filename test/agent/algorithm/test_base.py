@@ -8,6 +8,7 @@ import torch
 
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.algorithm.policy_util import Schedule
+from slm_lab.agent.memory import OnPolicyBatchReplay
 from slm_lab.agent.net import MLPNet, net_util
 from slm_lab.env.clock import Clock
 from slm_lab.spec.base import ScheduleSpec
@@ -32,7 +33,9 @@ class FakeAlgorithm(Algorithm):
 def make_algorithm(seed: int = 0, nets: tuple[str, ...] = ("net",), **net) -> FakeAlgorithm:
     torch.manual_seed(seed)
     spec = SimpleNamespace(agent=SimpleNamespace(algorithm=AlgorithmSpec(name="FakeAlgorithm")))
-    algorithm = FakeAlgorithm(spec, memory=None, env=SimpleNamespace(clock=Clock(100)))
+    env = SimpleNamespace(clock=Clock(100), num_envs=1)
+    memory = OnPolicyBatchReplay(OnPolicyBatchReplay.Spec(name="OnPolicyBatchReplay"), env)
+    algorithm = FakeAlgorithm(spec, memory=memory, env=env)
     for name in nets:
         algorithm.add_net(name, net_spec(**net), 3, 2)
     return algorithm

@@ -68,7 +68,7 @@ def collect_rollout(agent) -> None:
     """Step the env until the memory holds one rollout (training is due)."""
     env = agent.algorithm.env
     state = env.reset()
-    while not agent.memory.ready:
+    while not agent.algorithm.schedule.due(agent.memory):
         action = agent.act(state)
         next_state, reward, term, trunc, info = env.step(action)
         agent.memory.update(state, action, reward, info["final_obs"], term, trunc)

@@ -14,7 +14,7 @@ from slm_lab.spec.sections import EnvSpec
 def make_random(env_name: str, num_envs: int, training_frequency: int = 1) -> Random:
     env = make_env(EnvSpec(name=env_name, num_envs=num_envs, max_frame=1000), seed=0)
     algorithm_spec = Random.Spec(name="Random", training_frequency=training_frequency)
-    memory = OnPolicyBatchReplay(OnPolicyBatchReplay.Spec(name="OnPolicyBatchReplay"), algorithm_spec, env)
+    memory = OnPolicyBatchReplay(OnPolicyBatchReplay.Spec(name="OnPolicyBatchReplay"), env)
     return Random(SimpleNamespace(agent=SimpleNamespace(algorithm=algorithm_spec)), memory, env)
 
 
@@ -58,16 +58,16 @@ def test_actions_step_the_env():
     assert next_state.shape == state.shape and algo.env.clock.frame == 2
 
 
-def test_train_returns_nan_and_discards_the_batch_when_the_memory_is_ready():
+def test_train_returns_nan_and_discards_the_batch_when_training_is_due():
     algo = make_random("CartPole-v1", num_envs=2, training_frequency=2)
     state = algo.env.reset()
     store_step(algo, state)
-    assert not algo.memory.ready
-    assert torch.isnan(algo.train()) and algo.memory.head == 1  # not ready: nothing sampled
+    assert not algo.schedule.due(algo.memory)
+    assert torch.isnan(algo.train()) and algo.memory.head == 1  # not due: nothing sampled
     store_step(algo, state)
-    assert algo.memory.ready
+    assert algo.schedule.due(algo.memory)
     assert torch.isnan(algo.train()) and algo.memory.head == 0  # sampled, so cleared
-    assert not algo.memory.ready and algo.clock.opt_step == 0
+    assert not algo.schedule.due(algo.memory) and algo.clock.opt_step == 0
 
 
 def test_random_has_no_nets_to_save(tmp_path):

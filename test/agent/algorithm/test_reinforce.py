@@ -51,7 +51,7 @@ def feed_episode(agent, rewards):
 def test_reinforce_loss_by_hand(center_return, expected):
     agent = zero_policy_agent(center_return=center_return)
     feed_episode(agent, [1.0, 1.0, 1.0])
-    assert agent.memory.ready
+    assert agent.algorithm.schedule.due(agent.memory)
     loss = agent.algorithm.train()
     assert loss.item() == pytest.approx(expected, abs=1e-6)
     assert agent.algorithm.entropy.item() == pytest.approx(math.log(2))
@@ -62,7 +62,7 @@ def test_reinforce_waits_for_a_finished_episode():
     feed_episode(agent, [1.0, 1.0])
     agent.memory.update(np.zeros((1, 4), np.float32), np.array([0]), np.array([1.0], np.float32),
                         np.zeros((1, 4), np.float32), np.array([False]), np.array([False]))
-    assert agent.memory.ready  # the first episode finished; the open one waits
+    assert agent.algorithm.schedule.due(agent.memory)  # the first episode finished; the open one waits
     agent.algorithm.train()
     assert agent.memory.heads.tolist() == [1]
 

@@ -52,7 +52,7 @@ def test_sarsa_target_by_hand():
              (s(6, 1), 1, 2.0, s(4, 6), no, no)]            # last step: a' = argmax Q(4, 6) = 1, y = 2 + .5·6 = 5
     for st, a, r, ns, te, tr in steps:
         agent.memory.update(st, np.array([a]), np.array([r], np.float32), ns, te, tr)
-    assert agent.memory.ready
+    assert agent.algorithm.schedule.due(agent.memory)
     # Q(s, a) = [1, 3, 1, 1]; errors [1.5, -2, 1.5, 4]; MSE = (2.25 + 4 + 2.25 + 16) / 4 = 6.125
     assert agent.algorithm.train().item() == pytest.approx(6.125)
 

@@ -15,7 +15,6 @@ from slm_lab.env.clock import Clock
 from slm_lab.lib.error import LabError
 from slm_lab.spec.sections import EnvSpec
 
-ALGO = SimpleNamespace(training_frequency=1, training_start_step=0)
 
 
 class RandomFrames(gym.Env):
@@ -78,7 +77,7 @@ def lab_env(cls=RandomFrames, num_envs=3, frame_op="concat", k=4, **kw):
 
 def memory(env, cls=Replay, max_size=30, **kw):
     kw.setdefault("batch_size", 16)
-    return cls(cls.Spec(name=cls.__name__, max_size=max_size, **kw), ALGO, env)
+    return cls(cls.Spec(name=cls.__name__, max_size=max_size, **kw), env)
 
 
 def run(env, memories, steps, seed=0, reset_at=()):

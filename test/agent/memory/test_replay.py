@@ -15,10 +15,9 @@ def fake_env(num_envs=1, obs_dtype=np.float32, max_frame=1000):
                            max_frame=max_frame)
 
 
-def make(max_size=4, batch_size=2, num_envs=1, use_cer=False, cls=Replay, algo=None, **kw):
+def make(max_size=4, batch_size=2, num_envs=1, use_cer=False, cls=Replay, **kw):
     spec = cls.Spec(name=cls.__name__, max_size=max_size, batch_size=batch_size, use_cer=use_cer, **kw)
-    algo = algo or SimpleNamespace(training_frequency=1, training_start_step=0)
-    return cls(spec, algo, fake_env(num_envs))
+    return cls(spec, fake_env(num_envs))
 
 
 def step(mem, t, num_envs=1, terminated=None, truncated=None, final=None):
@@ -93,31 +92,21 @@ def test_cer_includes_the_latest_transitions():
     assert mem.sample()["states"][-2:].tolist() == [[20, 0], [20, 1]]
 
 
-def test_training_frequency_counts_transitions_after_start_step():
-    algo = SimpleNamespace(training_frequency=4, training_start_step=5)
-    mem = make(max_size=100, num_envs=2, algo=algo)
-    due = []
-    for t in range(6):
+def test_the_replay_counts_every_transition_it_stored_in_frames():
+    mem = make(max_size=4, num_envs=2)
+    assert Replay.unit == "frame" and mem.count == 0
+    for t in range(5):
         step(mem, t, num_envs=2)
-        due.append(mem.ready)
-    # seen = 2, 4, 6, 8, 10, 12: multiples of 4 passed at 4, 8, 12; seen > 5 only from 6
-    assert due == [False, False, False, True, False, True]
-
-
-def test_training_start_step_defaults_to_batch_size():
-    mem = make(max_size=100, batch_size=3, algo=SimpleNamespace(training_frequency=1, training_start_step=None))
-    due = []
-    for t in range(4):
-        step(mem, t)
-        due.append(mem.ready)
-    assert due == [False, False, False, True]
+    assert mem.count == 10 and mem.size == 2  # sampling and the ring's wrap-around do not lower it
+    mem.sample()
+    assert mem.count == 10
 
 
 def test_state_dtype():
     mem = make(state_dtype="float16")
     step(mem, 0)
     assert mem.buffers["states"].dtype == np.float16
-    image_mem = Replay(Replay.Spec(name="Replay"), SimpleNamespace(), fake_env(obs_dtype=np.uint8))
+    image_mem = Replay(Replay.Spec(name="Replay"), fake_env(obs_dtype=np.uint8))
     assert image_mem.state_dtype == np.uint8
 
 
