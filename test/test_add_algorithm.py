@@ -56,7 +56,7 @@ class MeanBaselineReinforce(Algorithm):
         self.baseline += a.baseline_rate * (float(rets.mean()) - self.baseline)
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         loss = -(pd.log_prob(batch["actions"][valid]) * advs).mean()
-        self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        self.grad_norm = self.optims["net"].step(loss)
         self.loss = loss.detach()
         return self.loss
 

@@ -37,28 +37,29 @@ class GlobalNets:
     @classmethod
     def from_algorithm(cls, algorithm, mode: Literal["shared", "synced"]) -> GlobalNets:
         """Move an algorithm's nets and optimiser state to shared memory and keep them."""
+        optims = {name: step.optim for name, step in algorithm.optims.items()}
         for name, net in algorithm.nets.items():
             if net.device.type != "cpu":
                 raise LabError(f"meta.distributed '{mode}' shares nets through CPU memory, but net "
                                f"'{name}' is on {net.device}: set agent.net.gpu false")
             net.share_memory()
-        for optim in algorithm.optims.values():
+        for optim in optims.values():
             share_optim_state(optim)
-        return cls(mode, dict(algorithm.nets), dict(algorithm.optims))
+        return cls(mode, dict(algorithm.nets), optims)
 
-    def attach(self, name: str, local: nn.Module) -> tuple[nn.Module, torch.optim.Optimizer]:
-        """The net and optimiser a worker's algorithm trains as its net `name`.
+    def attach(self, name: str, local: nn.Module) -> tuple[nn.Module, torch.optim.Optimizer, nn.Module | None]:
+        """(net, optimiser, global net to sync with) a worker's algorithm trains as its net `name`.
 
-        "shared" returns the global net itself; "synced" returns `local`, now a copy of the
-        global net that pushes its gradients there in `Net.train_step`.
+        "shared" returns the global net itself and no net to sync with; "synced" returns
+        `local`, now a copy of the global net, and the global net, to which its `NetOptim`
+        pushes the gradients and from which it pulls the weights.
         """
         if name not in self.nets:
             raise LabError(f"no global net '{name}' to attach (global nets: {sorted(self.nets)})")
         if self.mode == "shared":
-            return self.nets[name], self.optims[name]
+            return self.nets[name], self.optims[name], None
         net_util.copy(self.nets[name], local)
-        local.set_global_net(self.nets[name])
-        return local, self.optims[name]
+        return local, self.optims[name], self.nets[name]
 
 
 @torch.no_grad()

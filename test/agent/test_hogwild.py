@@ -8,6 +8,7 @@ import torch
 from slm_lab.agent.hogwild import GlobalNets, share_optim_state
 from slm_lab.agent.net import net_util
 from slm_lab.agent.net.mlp import MLPNet
+from slm_lab.agent.net.optim_step import NetOptim
 from slm_lab.env.clock import Clock
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
@@ -25,22 +26,22 @@ def make_net(seed=0):
 
 
 class _Algorithm:
-    """What GlobalNets.from_algorithm reads from an algorithm: its nets and optimisers."""
+    """What GlobalNets.from_algorithm reads from an algorithm: its nets and their optimiser steps."""
 
     def __init__(self, optim="SGD", **kwargs):
         self.nets = {"net": make_net()}
-        self.optims = {"net": net_util.get_optim(self.nets["net"], {"name": optim, "lr": 0.05, **kwargs})}
+        torch_optim = net_util.get_optim(self.nets["net"], {"name": optim, "lr": 0.05, **kwargs})
+        self.optims = {"net": NetOptim(self.nets["net"], torch_optim, net_util.NoOpLRScheduler(torch_optim),
+                                       Clock(max_frame=1))}
 
 
 def _worker(global_nets: GlobalNets, head: int, seed: int, steps: int = STEPS) -> None:
-    """One Hogwild worker: `steps` train_steps on a loss that only head `head` of the output feeds."""
+    """One Hogwild worker: `steps` gradient steps on a loss that only head `head` of the output feeds."""
     torch.manual_seed(seed)
-    net, optim = global_nets.attach("net", make_net(seed))
-    clock = Clock(max_frame=1)
-    sched = net_util.NoOpLRScheduler(optim)
+    net, optim, global_net = global_nets.attach("net", make_net(seed))
+    step = NetOptim(net, optim, net_util.NoOpLRScheduler(optim), Clock(max_frame=1), global_net=global_net)
     for _ in range(steps):
-        loss = net(torch.randn(16, 3))[:, head].pow(2).mean()
-        net.train_step(loss, optim, sched, clock)
+        step.step(net(torch.randn(16, 3))[:, head].pow(2).mean())
 
 
 @pytest.mark.parametrize("mode", ["shared", "synced"])
@@ -64,7 +65,7 @@ def test_two_hogwild_workers_update_one_shared_net(mode):
 
 def test_shared_optimiser_state_starts_fresh_and_lives_in_shared_memory():
     algorithm = _Algorithm(optim="Adam", weight_decay=0.1)
-    net, optim = algorithm.nets["net"], algorithm.optims["net"]
+    net, optim = algorithm.nets["net"], algorithm.optims["net"].optim
     reference = make_net()
     ref_optim = torch.optim.Adam(reference.parameters(), lr=0.05, weight_decay=0.1)
     weights = [p.detach().clone() for p in net.parameters()]
@@ -85,7 +86,7 @@ def test_shared_optimiser_state_starts_fresh_and_lives_in_shared_memory():
 
 def test_an_optimiser_whose_fresh_state_is_not_zero_cannot_be_shared():
     with pytest.raises(LabError, match="NAdam cannot be shared"):
-        share_optim_state(_Algorithm(optim="NAdam").optims["net"])
+        share_optim_state(_Algorithm(optim="NAdam").optims["net"].optim)
 
 
 def test_lookahead_travels_to_a_worker_with_its_inner_optimiser_and_slow_weights():
@@ -115,11 +116,14 @@ def test_lookahead_workers_count_their_own_steps_as_the_original_lab():
 
 def test_synced_worker_starts_from_the_global_weights_and_keeps_its_own_parameters():
     global_nets = GlobalNets.from_algorithm(_Algorithm(), "synced")
-    local, optim = global_nets.attach("net", make_net(seed=3))
-    assert local.global_net is global_nets.nets["net"]
+    local, optim, global_net = global_nets.attach("net", make_net(seed=3))
+    assert global_net is global_nets.nets["net"]
     assert all(torch.equal(a, b) for a, b in zip(local.parameters(), global_nets.nets["net"].parameters()))
     assert all(a is not b for a, b in zip(local.parameters(), global_nets.nets["net"].parameters()))
     assert optim is global_nets.optims["net"]
+    shared = GlobalNets.from_algorithm(_Algorithm(), "shared")
+    net, optim, global_net = shared.attach("net", make_net(seed=3))
+    assert net is shared.nets["net"] and optim is shared.optims["net"] and global_net is None  # nothing to sync
 
 
 def _algorithm_worker(spec_dict, global_nets):

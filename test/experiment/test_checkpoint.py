@@ -85,8 +85,8 @@ def test_save_load_restore_puts_agent_env_and_memory_back(tmp_path):
         assert torch.equal(params(fresh)[key], value), key
     target = fresh.algorithm.target_net.state_dict()
     assert all(torch.equal(target[k], v) for k, v in agent.algorithm.target_net.state_dict().items())
-    assert fresh.algorithm.optims["net"].state_dict()["state"][0]["step"] == \
-        agent.algorithm.optims["net"].state_dict()["state"][0]["step"]
+    assert fresh.algorithm.optims["net"].optim.state_dict()["state"][0]["step"] == \
+        agent.algorithm.optims["net"].optim.state_dict()["state"][0]["step"]
     assert fresh_env.clock.state_dict()["frame"] == 40 and fresh_env.clock.epi == env.clock.epi
     assert (fresh.memory.size, fresh.memory.head, fresh.memory.seen_size) == \
         (agent.memory.size, agent.memory.head, agent.memory.seen_size)

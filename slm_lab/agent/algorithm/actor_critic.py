@@ -228,17 +228,15 @@ class ActorCritic(Reinforce):
 
     def step_nets(self, policy_loss: torch.Tensor, val_loss: torch.Tensor) -> torch.Tensor:
         """One optimiser step: on the summed loss for a shared net, else one per net."""
+        loss = policy_loss + val_loss
         if self.shared:
-            loss = policy_loss + val_loss
-            self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+            self.grad_norm = self.optims["net"].step(loss)
         else:
-            self.net.zero_grads(self.optims["net"])
-            self.critic_net.zero_grads(self.optims["critic_net"])
-            loss = policy_loss + val_loss
+            actor, critic = self.optims["net"], self.optims["critic_net"]
+            actor.zero_grad()
+            critic.zero_grad()
             # the nets share no parameter: one backward pass gives each the gradient of its own loss
             loss.backward()
-            self.grad_norm = self.net.step_grads(
-                policy_loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
-            self.critic_net.step_grads(
-                val_loss, self.optims["critic_net"], self.lr_schedulers["critic_net"], self.clock)
+            self.grad_norm = actor.apply(policy_loss)
+            critic.apply(val_loss)
         return loss.detach()

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
+from slm_lab.agent.net.optim_step import NetOptim
 from slm_lab.spec.base import ScheduleSpec, SpecModel
 
 if TYPE_CHECKING:
@@ -32,12 +33,13 @@ class AlgorithmSpec(SpecModel):
 
 
 class Algorithm(ABC):
-    """Owns the nets of one agent.
+    """Owns the nets of one agent and their optimiser steps.
 
-    Every trained net is registered in `self.nets` (with its optimiser in `self.optims` and lr
-    scheduler in `self.lr_schedulers`, keyed alike) so that save, load, resume and Hogwild
-    sharing find them all in one place. With `global_nets` (a Hogwild worker) each trained
-    net is attached to the global net of its name (slm_lab/agent/hogwild.py).
+    Every trained net is registered in `self.nets`, and its `NetOptim` (optimiser, lr scheduler
+    and gradient step: `self.optims[name].step(loss)`) in `self.optims`, keyed alike, so that
+    save, load, resume and Hogwild sharing find them all in one place. With `global_nets` (a
+    Hogwild worker) each trained net is attached to the global net of its name
+    (slm_lab/agent/hogwild.py).
     """
 
     Spec: ClassVar[type[AlgorithmSpec]] = AlgorithmSpec
@@ -50,8 +52,7 @@ class Algorithm(ABC):
         self.clock = env.clock
         self.global_nets = global_nets
         self.nets: dict[str, torch.nn.Module] = {}
-        self.optims: dict[str, torch.optim.Optimizer] = {}
-        self.lr_schedulers: dict[str, object] = {}
+        self.optims: dict[str, NetOptim] = {}
         self.loss = NAN
         self.grad_norm = NAN
         self.schedule = self.train_schedule()
@@ -62,7 +63,8 @@ class Algorithm(ABC):
         return TrainSchedule.of(self.memory, self.algorithm_spec.training_frequency)
 
     def add_net(self, name: str, net_spec, in_dim, out_dim, spectral_norm: bool = False) -> torch.nn.Module:
-        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler.
+        """Build a net of the class `net_spec.type` names, with its optimiser and lr scheduler
+        in `self.optims[name]`.
 
         spectral_norm: on its penultimate Linear (net.weights), before an optimiser or a
         Hogwild global net sees the parameters.
@@ -73,17 +75,17 @@ class Algorithm(ABC):
         if spectral_norm:
             weights.spectral_norm_penultimate(net)
         if self.global_nets is None:
-            optim = net_util.get_optim(net, net_spec.optim_spec)
+            optim, global_net = net_util.get_optim(net, net_spec.optim_spec), None
         else:
-            net, optim = self.global_nets.attach(name, net)
-        self.nets[name], self.optims[name] = net, optim
-        self.lr_schedulers[name] = net_util.get_lr_scheduler(
-            self.optims[name], net_spec.lr_scheduler_spec, self.clock)
+            net, optim, global_net = self.global_nets.attach(name, net)
+        lr_scheduler = net_util.get_lr_scheduler(optim, net_spec.lr_scheduler_spec, self.clock)
+        self.nets[name] = net
+        self.optims[name] = NetOptim(net, optim, lr_scheduler, self.clock, net_spec.clip_grad_val, global_net)
         return net
 
     def metrics(self) -> dict[str, float]:
         """Values for the session dataframe; read only at checkpoints (they may sync a device)."""
-        lr = next(iter(self.optims.values())).param_groups[0]["lr"] if self.optims else float("nan")
+        lr = next(iter(self.optims.values())).optim.param_groups[0]["lr"] if self.optims else float("nan")
         return {"loss": float(self.loss), "grad_norm": float(self.grad_norm), "lr": lr}
 
     @abstractmethod
@@ -106,16 +108,18 @@ class Algorithm(ABC):
         from slm_lab.agent.algorithm.policy_util import Schedule
 
         return {"nets": {k: v.state_dict() for k, v in self.nets.items()},
-                "optims": {k: v.state_dict() for k, v in self.optims.items()},
-                "lr_schedulers": {k: v.state_dict() for k, v in self.lr_schedulers.items()},
+                "optims": {k: v.optim.state_dict() for k, v in self.optims.items()},
+                "lr_schedulers": {k: v.lr_scheduler.state_dict() for k, v in self.optims.items()},
                 "schedules": {k: v.state_dict() for k, v in vars(self).items() if isinstance(v, Schedule)}}
 
     def load_state_dict(self, state: dict) -> None:
         """Restore `state_dict`; a Hogwild worker keeps the global nets, which the trial restored."""
-        groups = ("lr_schedulers",) if self.global_nets else ("nets", "optims", "lr_schedulers")
-        for group in groups:
-            for k, v in getattr(self, group).items():
-                v.load_state_dict(state[group][k])
+        if not self.global_nets:
+            for k, step in self.optims.items():
+                self.nets[k].load_state_dict(state["nets"][k])
+                step.optim.load_state_dict(state["optims"][k])
+        for k, step in self.optims.items():
+            step.lr_scheduler.load_state_dict(state["lr_schedulers"][k])
         for k, v in state["schedules"].items():
             getattr(self, k).load_state_dict(v)
 
@@ -125,7 +129,7 @@ class Algorithm(ABC):
 
         for name, net in self.nets.items():
             net_util.save(net, f"{prepath}_{name}_model.pt")
-            net_util.save(self.optims[name], f"{prepath}_{name}_optim.pt")
+            net_util.save(self.optims[name].optim, f"{prepath}_{name}_optim.pt")
 
     def load(self, prepath: str) -> None:
         """Load what `save` wrote (weights_only, so a checkpoint cannot run code)."""
@@ -133,4 +137,4 @@ class Algorithm(ABC):
 
         for name, net in self.nets.items():
             net_util.load(net, f"{prepath}_{name}_model.pt")
-            net_util.load(self.optims[name], f"{prepath}_{name}_optim.pt")
+            net_util.load(self.optims[name].optim, f"{prepath}_{name}_optim.pt")

@@ -82,8 +82,7 @@ class VanillaDQN(SARSA):
             batch = self.to_device(batch)
             for _ in range(sched.batch_iters):
                 loss, td_error = self.calc_q_loss(batch)
-                self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"],
-                                                     self.clock)
+                self.grad_norm = self.optims["net"].step(loss)
                 total += loss.detach()
                 if hasattr(self.memory, "update_priorities"):
                     self.memory.update_priorities(td_error)

@@ -50,7 +50,7 @@ class Reinforce(Algorithm):
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         policy_loss = -(pd.log_prob(batch["actions"][valid]) * rets).mean()
         loss = policy_loss - self.entropy_bonus(pd)
-        self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        self.grad_norm = self.optims["net"].step(loss)
         self.loss = loss.detach()
         return self.loss
 

@@ -248,8 +248,7 @@ class SoftActorCritic(Algorithm):
     def step(self, name: str, loss: torch.Tensor) -> float:
         # the actor's loss runs through both critics: computing their weight gradients too would
         # cost a fifth of the actor's step (256-wide nets), so each net backpropagates into its own
-        return self.nets[name].train_step(loss, self.optims[name], self.lr_schedulers[name], self.clock,
-                                          own_grads_only=True)
+        return self.optims[name].step(loss, own_grads_only=True)
 
     def step_alpha(self, alpha_loss: torch.Tensor) -> None:
         self.alpha_optim.zero_grad(set_to_none=True)

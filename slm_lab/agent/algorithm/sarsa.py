@@ -89,7 +89,7 @@ class SARSA(Algorithm):
             return NAN
         batch = self.to_device(self.memory.sample())
         loss = self.calc_q_loss(batch)
-        self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        self.grad_norm = self.optims["net"].step(loss)
         self.loss = loss.detach()
         return self.loss
 

@@ -1,8 +1,8 @@
-"""The Net interface (docs/ARCHITECTURE.md §7): a torch module with the lab's train_step."""
+"""The Net interface (docs/ARCHITECTURE.md §7): a torch module built from its spec; the
+algorithm's `NetOptim` (optim_step.py) trains it."""
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar, Literal
 
 import torch
@@ -10,7 +10,6 @@ from pydantic import Field, field_validator
 from torch import nn
 
 from slm_lab.agent.net import net_util, weights
-from slm_lab.agent.net.optim_step import optim_step
 from slm_lab.lib import logger
 from slm_lab.lib.error import LabError
 from slm_lab.spec.base import SpecModel
@@ -123,7 +122,7 @@ def actor_critic_specs(net_spec: NetSpec) -> tuple[NetSpec, NetSpec]:
 
 
 class Net(nn.Module):
-    """Base of the lab's nets: keeps the spec, picks the device, runs one optimiser step."""
+    """Base of the lab's nets: keeps the spec, picks the device, builds the output heads."""
 
     Spec: ClassVar[type[NetSpec]] = NetSpec
 
@@ -132,16 +131,7 @@ class Net(nn.Module):
         self.net_spec = net_spec
         self.in_dim = in_dim
         self.out_dim = out_dim
-        self.clip_grad_val = net_spec.clip_grad_val
         self.device = net_util.get_device(net_spec.gpu)
-        self.global_net: nn.Module | None = None
-
-    def set_global_net(self, net: nn.Module) -> None:
-        """Hogwild "synced": train_step pushes gradients to `net` and pulls its weights back.
-
-        Set outside nn.Module's registry, so the global net's parameters are not this net's.
-        """
-        object.__setattr__(self, "global_net", net)
 
     def build_heads(self, d_in: int) -> nn.ModuleList:
         """One Linear head (with its out_layer_activation) per out_dim entry; sets multi_head
@@ -191,17 +181,6 @@ class Net(nn.Module):
             return [outs[0], self.log_std.expand_as(outs[0])]
         return outs if self.multi_head else outs[0]
 
-    def train_step(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any, own_grads_only: bool = False) -> float:
-        """One gradient step on `loss`; returns the total grad norm before clipping.
-
-        own_grads_only: backpropagate only into this net's parameters, for a loss that runs
-        through other nets it does not train (SAC's actor loss through the critics).
-        """
-        self.zero_grads(optim)
-        loss.backward(inputs=self.param_list if own_grads_only else None)
-        return self.step_grads(loss, optim, lr_scheduler, clock)
-
     @property
     def param_list(self) -> list[nn.Parameter]:
         """The parameters, listed once: walking the modules each step costs more than the clip.
@@ -212,41 +191,3 @@ class Net(nn.Module):
         if "_param_list" not in self.__dict__:
             self.__dict__["_param_list"] = list(self.parameters())
         return self.__dict__["_param_list"]
-
-    def zero_grads(self, optim: torch.optim.Optimizer) -> None:
-        """Clear this net's gradients, and the global net's that `optim` holds when synced."""
-        for p in self.param_list:
-            p.grad = None
-        if self.global_net is not None:
-            if not _optimises(optim, self.global_net):
-                raise LabError("train_step with global_net needs the global net's optimiser")
-            optim.zero_grad(set_to_none=True)
-
-    def step_grads(self, loss: torch.Tensor, optim: torch.optim.Optimizer, lr_scheduler: Any,
-                   clock: Any) -> float:
-        """Clip the gradients `loss.backward()` left and step; returns the grad norm before clipping.
-
-        With a global net (Hogwild "synced", A3C: Mnih et al. 2016) `optim` is the global net's
-        optimiser: this worker's gradients are handed to the global parameters, the
-        optimiser steps them, and the worker pulls the updated weights back.
-        """
-        global_net = self.global_net
-        grad_norm = net_util.clip_grad_norm(self.param_list, self.clip_grad_val)
-        if not math.isfinite(grad_norm):  # a NaN/inf loss or gradient: stop before it reaches the weights
-            loss_val = float(loss.detach())
-            what, val = ("loss", loss_val) if not math.isfinite(loss_val) else ("gradient norm", grad_norm)
-            raise NonFiniteError(f"{what} is {val} at optimiser step {clock.opt_step}")
-        if global_net is not None:
-            net_util.push_grads(self, global_net)
-        optim_step(optim)
-        if global_net is not None:
-            net_util.copy(global_net, self)
-        lr_scheduler.step()
-        clock.tick_opt()
-        return grad_norm
-
-
-def _optimises(optim: torch.optim.Optimizer, net: nn.Module) -> bool:
-    """Whether optim holds net's first parameter: a cheap guard against passing the local optim."""
-    first = next(net.parameters())
-    return any(p is first for group in optim.param_groups for p in group["params"])

@@ -100,7 +100,7 @@ LINEAR_TO_MIN = "LinearToMin"
 
 
 class NoOpLRScheduler:
-    """Stands in when lr_scheduler_spec is null, so train_step can always call step()."""
+    """Stands in when lr_scheduler_spec is null, so NetOptim can always call step()."""
 
     def __init__(self, optim: torch.optim.Optimizer):
         self.optim = optim
@@ -263,7 +263,7 @@ def _kernel_kwargs(cls: type, spec: dict[str, Any]) -> dict[str, bool]:
 
 def get_lr_scheduler(optim: torch.optim.Optimizer, lr_scheduler_spec: dict[str, Any] | None,
                      clock: Any = None) -> Any:
-    """The lr scheduler of the spec (NoOpLRScheduler for null), stepped once per train_step.
+    """The lr scheduler of the spec (NoOpLRScheduler for null), stepped once per NetOptim step.
 
     'LinearToZero' {"frame": F} scales lr by max(0, 1 - clock.frame / F): it reads the clock,
     so it is right however often it is stepped and after a resume. The book generation's factor

@@ -1,9 +1,74 @@
-"""Optimiser steps without torch's per-call Python where the kernels can be called directly."""
+"""A trained net's gradient step (`NetOptim`), and optimiser steps without torch's per-call
+Python where the kernels can be called directly (`optim_step`)."""
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import torch
+from torch import nn
 from torch.optim import optimizer as _optimizer_module
+
+from slm_lab.agent.net import net_util
+from slm_lab.agent.net.base import NonFiniteError
+
+
+class NetOptim:
+    """One trained net with its optimiser and lr scheduler: `step(loss)` is one gradient step
+    (as Tianshou's `optim.step(loss)`), which an algorithm calls for each of its named nets.
+
+    With `global_net` (Hogwild "synced", A3C: Mnih et al. 2016) `optim` is the global net's
+    optimiser: the net's gradients are handed to the global parameters, the optimiser steps
+    them, and the net pulls the updated weights back.
+    """
+
+    def __init__(self, net: nn.Module, optim: torch.optim.Optimizer, lr_scheduler: Any, clock: Any,
+                 clip_grad_val: float | None = None, global_net: nn.Module | None = None):
+        self.net, self.optim, self.lr_scheduler, self.clock = net, optim, lr_scheduler, clock
+        self.clip_grad_val = clip_grad_val
+        self.global_net = global_net
+
+    @property
+    def params(self) -> list[nn.Parameter]:
+        """The net's parameters, listed once by the net (a lazy net has them after its first forward)."""
+        return self.net.param_list
+
+    def step(self, loss: torch.Tensor, own_grads_only: bool = False) -> float:
+        """Zero the gradients, backward, then `apply`; returns the grad norm before clipping.
+
+        own_grads_only: backpropagate only into this net's parameters, for a loss that runs
+        through other nets it does not train (SAC's actor loss through the critics).
+        """
+        self.zero_grad()
+        loss.backward(inputs=self.params if own_grads_only else None)
+        return self.apply(loss)
+
+    def zero_grad(self) -> None:
+        """Clear the net's gradients, and the global net's when synced."""
+        for p in self.params:
+            p.grad = None
+        if self.global_net is not None:
+            self.optim.zero_grad(set_to_none=True)
+
+    def apply(self, loss: torch.Tensor) -> float:
+        """Step on the gradients a backward pass left: clip, stop on a NaN or inf (before the
+        weights change), Hogwild push, optimiser step, Hogwild pull, lr scheduler step, clock
+        tick. Called alone after one backward pass of nets that share no parameter (a separate
+        actor and critic); returns the grad norm before clipping."""
+        grad_norm = net_util.clip_grad_norm(self.params, self.clip_grad_val)
+        if not math.isfinite(grad_norm):
+            loss_val = float(loss.detach())
+            what, val = ("loss", loss_val) if not math.isfinite(loss_val) else ("gradient norm", grad_norm)
+            raise NonFiniteError(f"{what} is {val} at optimiser step {self.clock.opt_step}")
+        if self.global_net is not None:
+            net_util.push_grads(self.net, self.global_net)
+        optim_step(self.optim)
+        if self.global_net is not None:
+            net_util.copy(self.global_net, self.net)
+        self.lr_scheduler.step()
+        self.clock.tick_opt()
+        return grad_norm
 
 
 def optim_step(optim: torch.optim.Optimizer) -> None:

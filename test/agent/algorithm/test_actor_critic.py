@@ -73,7 +73,7 @@ def test_nstep_sets_the_rollout_length():
 def test_actor_critic_nets_and_optimisers(shared, use_same_optim, lrs):
     net = {**A2C_NET, "shared": shared, "use_same_optim": use_same_optim}
     alg = make_agent(cartpole_spec(a2c(lam=0.9), net, max_frame=100)).algorithm
-    assert {k: o.param_groups[0]["lr"] for k, o in alg.optims.items()} == lrs
+    assert {k: o.optim.param_groups[0]["lr"] for k, o in alg.optims.items()} == lrs
     pdparam, v = alg.forward(torch.zeros(3, 4))
     assert pdparam.shape == (3, 2) and v.shape == (3,)
 
@@ -91,8 +91,8 @@ def test_separate_nets_step_as_if_each_had_its_own_backward():
 
     one.step_nets(*losses(one))
     policy_loss, val_loss = losses(ref)
-    ref.net.train_step(policy_loss, ref.optims["net"], ref.lr_schedulers["net"], ref.clock)
-    ref.critic_net.train_step(val_loss, ref.optims["critic_net"], ref.lr_schedulers["critic_net"], ref.clock)
+    ref.optims["net"].step(policy_loss)
+    ref.optims["critic_net"].step(val_loss)
     for a, b in zip([*one.net.parameters(), *one.critic_net.parameters()],
                     [*ref.net.parameters(), *ref.critic_net.parameters()]):
         assert torch.equal(a, b)

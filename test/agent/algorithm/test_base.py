@@ -1,4 +1,4 @@
-"""Algorithm base: the nets/optims/lr_schedulers registry, metrics, state_dict round trip, save and load."""
+"""Algorithm base: the nets/optims (NetOptim) registry, metrics, state_dict round trip, save and load."""
 
 from types import SimpleNamespace
 
@@ -10,6 +10,7 @@ from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.algorithm.policy_util import Schedule
 from slm_lab.agent.memory import OnPolicyBatchReplay
 from slm_lab.agent.net import MLPNet, net_util
+from slm_lab.agent.net.optim_step import NetOptim
 from slm_lab.env.clock import Clock
 from slm_lab.spec.base import ScheduleSpec
 
@@ -47,10 +48,9 @@ def net_spec(**kw) -> MLPNet.Spec:
 
 
 def train_once(algorithm: Algorithm) -> None:
-    """One train_step of every net, and a schedule update: optimiser, scheduler and schedule all move."""
+    """One gradient step of every net, and a schedule update: optimiser, scheduler and schedule all move."""
     for name, net in algorithm.nets.items():
-        loss = net(torch.ones(5, 3)).pow(2).sum()
-        net.train_step(loss, algorithm.optims[name], algorithm.lr_schedulers[name], algorithm.clock)
+        algorithm.optims[name].step(net(torch.ones(5, 3)).pow(2).sum())
     algorithm.explore_var.update(5)
 
 
@@ -74,25 +74,26 @@ def test_algorithm_is_abstract():
 
 def test_new_algorithm_has_empty_registries_and_nan_metrics():
     algorithm = make_algorithm(nets=())
-    assert algorithm.nets == algorithm.optims == algorithm.lr_schedulers == {}
+    assert algorithm.nets == algorithm.optims == {}
     assert algorithm.algorithm_spec.name == "FakeAlgorithm" and algorithm.clock is algorithm.env.clock
     metrics = algorithm.metrics()
     assert set(metrics) == {"loss", "grad_norm", "lr"} and all(np.isnan(v) for v in metrics.values())
 
 
-def test_add_net_registers_net_optim_and_lr_scheduler_under_its_name():
-    algorithm = make_algorithm(lr_scheduler_spec={"name": "StepLR", "step_size": 1, "gamma": 0.5})
-    net = algorithm.nets["net"]
+def test_add_net_registers_the_net_and_its_optimiser_step_under_its_name():
+    algorithm = make_algorithm(lr_scheduler_spec={"name": "StepLR", "step_size": 1, "gamma": 0.5}, clip_grad_val=2.0)
+    net, step = algorithm.nets["net"], algorithm.optims["net"]
     assert isinstance(net, MLPNet) and net(torch.zeros(1, 3)).shape == (1, 2)
-    optim = algorithm.optims["net"]
+    assert isinstance(step, NetOptim) and step.net is net and step.clock is algorithm.clock
+    assert step.clip_grad_val == 2.0 and step.global_net is None
+    optim = step.optim
     assert isinstance(optim, torch.optim.SGD) and optim.defaults["lr"] == 0.1
     assert [id(p) for g in optim.param_groups for p in g["params"]] == [id(p) for p in net.parameters()]
-    sched = algorithm.lr_schedulers["net"]
-    assert isinstance(sched, torch.optim.lr_scheduler.StepLR) and sched.optimizer is optim
+    assert isinstance(step.lr_scheduler, torch.optim.lr_scheduler.StepLR) and step.lr_scheduler.optimizer is optim
 
 
 def test_add_net_without_lr_scheduler_spec_gets_a_no_op_scheduler():
-    sched = make_algorithm().lr_schedulers["net"]
+    sched = make_algorithm().optims["net"].lr_scheduler
     assert isinstance(sched, net_util.NoOpLRScheduler) and sched.get_last_lr() == [0.1]
 
 
@@ -115,10 +116,10 @@ def test_state_dict_round_trip_restores_nets_optims_lr_schedulers_and_schedules(
     fresh.load_state_dict(state)
     for name in ("net", "critic_net"):
         assert same_weights(fresh.nets[name], trained.nets[name])
-        got, want = fresh.optims[name].state_dict()["state"], trained.optims[name].state_dict()["state"]
+        got, want = fresh.optims[name].optim.state_dict()["state"], trained.optims[name].optim.state_dict()["state"]
         assert len(got) == 4 and all(torch.equal(got[i]["momentum_buffer"], want[i]["momentum_buffer"]) for i in want)
-        assert fresh.optims[name].param_groups[0]["lr"] == pytest.approx(0.05)
-        assert fresh.lr_schedulers[name].last_epoch == 1
+        assert fresh.optims[name].optim.param_groups[0]["lr"] == pytest.approx(0.05)
+        assert fresh.optims[name].lr_scheduler.last_epoch == 1
     assert fresh.explore_var.val == 0.5
 
 
@@ -131,8 +132,8 @@ def test_hogwild_worker_load_keeps_its_nets_and_restores_the_rest():
     worker.global_nets = SimpleNamespace()  # a worker: the trial restored the global nets
     worker.load_state_dict(trained.state_dict())
     assert all(torch.equal(v, worker.nets["net"].state_dict()[k]) for k, v in before.items())
-    assert not worker.optims["net"].state  # the optimiser state was not loaded either
-    assert worker.lr_schedulers["net"].last_epoch == 1 and worker.explore_var.val == 0.5
+    assert not worker.optims["net"].optim.state  # the optimiser state was not loaded either
+    assert worker.optims["net"].lr_scheduler.last_epoch == 1 and worker.explore_var.val == 0.5
 
 
 def test_save_writes_model_and_optim_files_per_net_and_load_restores_them(tmp_path):
@@ -146,7 +147,7 @@ def test_save_writes_model_and_optim_files_per_net_and_load_restores_them(tmp_pa
     fresh.load(prepath)
     for name in ("net", "critic_net"):
         assert same_weights(fresh.nets[name], trained.nets[name])
-        assert len(fresh.optims[name].state) == 4
+        assert len(fresh.optims[name].optim.state) == 4
 
 
 def test_algorithm_spec_defaults_and_required_name():

@@ -80,7 +80,7 @@ def test_alpha_lr_sets_the_alpha_optimiser_lr(alpha_lr, lr):
     algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "alpha_lr": alpha_lr}
     alg = make_agent(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=100)).algorithm
     assert alg.alpha_optim.param_groups[0]["lr"] == lr
-    assert alg.optims["net"].param_groups[0]["lr"] == 1e-3  # the actor keeps its own
+    assert alg.optims["net"].optim.param_groups[0]["lr"] == 1e-3  # the actor keeps its own
 
 
 def test_spectral_norm_on_each_critics_penultimate_linear():

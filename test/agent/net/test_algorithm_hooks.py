@@ -23,7 +23,7 @@ def test_sac_spectral_norm_wraps_critics_and_targets_alike():
     assert all(wrapped(n) for n in (alg.q1_net, alg.q2_net, alg.target_q1_net, alg.target_q2_net))
     assert not hasattr(alg.net.body[2], "weight_orig")  # the policy is left as it is
     # the optimiser trains the wrapped layer's weight_orig
-    params = {id(p) for g in alg.optims["q1_net"].param_groups for p in g["params"]}
+    params = {id(p) for g in alg.optims["q1_net"].optim.param_groups for p in g["params"]}
     assert id(alg.q1_net.body[2].weight_orig) in params
     # polyak 0.5 pairs the wrapped layers: target <- 0.5 online + 0.5 target
     old = alg.target_q1_net.body[2].weight_orig.detach().clone()
@@ -58,6 +58,6 @@ def test_ppo_with_separate_actor_and_critic_arcs_trains():
         state = next_state
     assert math.isfinite(loss)
     # 16 frames: lr = 1e-3 * max(0.5, 1 - 0.5 * 16 / 1000) = 0.992e-3
-    assert alg.optims["critic_net"].param_groups[0]["lr"] == alg.optims["net"].param_groups[0]["lr"]
+    assert alg.optims["critic_net"].optim.param_groups[0]["lr"] == alg.optims["net"].optim.param_groups[0]["lr"]
     assert alg.clock.frame == 16
-    assert alg.optims["net"].param_groups[0]["lr"] == pytest.approx(0.992e-3)
+    assert alg.optims["net"].optim.param_groups[0]["lr"] == pytest.approx(0.992e-3)

@@ -68,8 +68,8 @@ def test_ppo_playground_has_two_bodies_and_a_linear_to_min_lr(tmp_path, monkeypa
     assert any(not torch.equal(b, p) for b, p in zip(before, alg.net.parameters()))
     # LinearToMin, min_factor 0.033, lr 1e-3: lr = 1e-3 * (1 - 0.967 * frame / MAX_FRAME) at the step
     frame = alg.clock.frame
-    for optim in alg.optims.values():
-        assert optim.param_groups[0]["lr"] == pytest.approx(1e-3 * (1 - 0.967 * frame / MAX_FRAME))
+    for step in alg.optims.values():
+        assert step.optim.param_groups[0]["lr"] == pytest.approx(1e-3 * (1 - 0.967 * frame / MAX_FRAME))
 
 
 def test_ppo_mujoco_arc_has_a_state_independent_log_std(tmp_path, monkeypatch):

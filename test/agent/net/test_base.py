@@ -1,11 +1,10 @@
-"""Net base: train_step's one gradient step by hand, clipping, non-finite losses, param_list, heads, NetSpec keys."""
+"""Net base: param_list, heads, NetSpec keys; the gradient step is NetOptim's (test_net_optim.py)."""
 
 import pytest
 import torch
 from pydantic import ValidationError
 from torch import nn
 
-from slm_lab.agent.net import net_util
 from slm_lab.agent.net import MLPNet
 from slm_lab.agent.net.base import LayersSpec, Net, NetSpec, NonFiniteError, actor_critic_specs
 from slm_lab.lib.error import LabError
@@ -37,89 +36,6 @@ def sgd(net: Net, lr: float = 0.1) -> torch.optim.Optimizer:
 
 def loss_of(net: Net) -> torch.Tensor:
     return net(torch.tensor([X])).sum()
-
-
-def test_train_step_takes_one_sgd_step_and_returns_the_grad_norm(clock):
-    net = make_net()
-    optim = sgd(net)
-    grad_norm = net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
-    assert isinstance(grad_norm, float) and grad_norm == pytest.approx(5.0)
-    # w - lr * x = [1, 2, 3] - 0.1 * [3, 4, 0]
-    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.7, 1.6, 3.0])
-    assert clock.opt_step == 1
-
-
-def test_own_grads_only_leaves_the_other_nets_of_the_loss_alone(clock):
-    """A loss through a second net (SAC's actor loss through a critic): with own_grads_only the
-    second net gets no gradient; the stepped net's is the same either way."""
-    for own in (True, False):
-        actor, critic = make_net(), make_net([2.0])  # loss = 2 · (w·x): d/dw = 2x, norm 10
-        optim = sgd(actor)
-        grad_norm = actor.train_step(critic(actor(torch.tensor([X]))).sum(), optim,
-                                     net_util.NoOpLRScheduler(optim), clock, own_grads_only=own)
-        assert grad_norm == pytest.approx(10.0)
-        if own:
-            assert critic.layer.weight.grad is None
-        else:  # d/dc of c · (w·x) = w·x = 11
-            assert critic.layer.weight.grad.item() == pytest.approx(11.0)
-
-
-def test_train_step_clears_the_previous_gradients(clock):
-    net = make_net()
-    optim = sgd(net, lr=0.0)
-    sched = net_util.NoOpLRScheduler(optim)
-    norms = [net.train_step(loss_of(net), optim, sched, clock) for _ in range(2)]
-    assert norms == pytest.approx([5.0, 5.0])  # accumulated gradients would give 10 the second time
-
-
-def test_clip_grad_val_steps_with_the_clipped_gradient_and_reports_the_unclipped_norm(clock):
-    net = make_net(clip_grad_val=1.0)
-    optim = sgd(net)
-    grad_norm = net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
-    assert grad_norm == pytest.approx(5.0)
-    # the gradient x scaled to norm 1 is x / 5 = [0.6, 0.8, 0]: w - 0.1 * [0.6, 0.8, 0]
-    assert net.layer.weight.grad[0].tolist() == pytest.approx([0.6, 0.8, 0.0], rel=1e-5)
-    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.94, 1.92, 3.0], rel=1e-5)
-
-
-def test_gradient_under_clip_grad_val_is_not_scaled(clock):
-    net = make_net(clip_grad_val=10.0)
-    optim = sgd(net)
-    net.train_step(loss_of(net), optim, net_util.NoOpLRScheduler(optim), clock)
-    assert net.layer.weight.grad[0].tolist() == [3.0, 4.0, 0.0]
-
-
-def test_lr_scheduler_steps_once_per_train_step(clock):
-    net = make_net()
-    optim = sgd(net, lr=0.1)
-    sched = torch.optim.lr_scheduler.StepLR(optim, step_size=1, gamma=0.5)
-    net.train_step(loss_of(net), optim, sched, clock)
-    assert optim.param_groups[0]["lr"] == pytest.approx(0.05)
-    net.train_step(loss_of(net), optim, sched, clock)
-    assert optim.param_groups[0]["lr"] == pytest.approx(0.025)
-    # steps of lr 0.1 then 0.05 on gradient x: w - 0.15 x
-    assert net.layer.weight.detach()[0].tolist() == pytest.approx([0.55, 1.4, 3.0])
-    assert clock.opt_step == 2
-
-
-def test_nan_loss_raises_and_leaves_weights_clock_and_lr(clock):
-    net = make_net()
-    optim = sgd(net)
-    sched = torch.optim.lr_scheduler.StepLR(optim, step_size=1, gamma=0.5)
-    loss = net(torch.tensor([[float("nan"), 1.0, 1.0]])).sum()
-    with pytest.raises(NonFiniteError, match="loss is nan at optimiser step 0"):
-        net.train_step(loss, optim, sched, clock)
-    assert net.layer.weight.detach()[0].tolist() == W
-    assert clock.opt_step == 0 and optim.param_groups[0]["lr"] == 0.1
-
-
-def test_infinite_gradient_of_a_finite_loss_raises_naming_the_gradient(clock):
-    net = make_net(w=[1.0])
-    optim = sgd(net)
-    loss = torch.sqrt(net.layer.weight.sum() - 1.0)  # sqrt(0) = 0, its derivative 1 / (2 sqrt(0)) = inf
-    with pytest.raises(NonFiniteError, match="gradient norm is inf"):
-        net.train_step(loss, optim, net_util.NoOpLRScheduler(optim), clock)
-    assert net.layer.weight.item() == 1.0
 
 
 def test_non_finite_error_is_a_lab_error():

@@ -4,6 +4,7 @@ from pydantic import ValidationError
 from torch import nn
 
 from slm_lab.agent.net import NETS, PLANNED_NETS, MLPNet, net_util
+from slm_lab.agent.net.optim_step import NetOptim
 from slm_lab.lib.error import LabError
 
 
@@ -79,7 +80,7 @@ def test_spec_errors(key, value, needle):
         make_spec(**{key: value})
 
 
-def test_train_step_reduces_regression_loss(clock):
+def test_a_gradient_step_reduces_regression_loss(clock):
     torch.manual_seed(0)
     net = MLPNet(make_spec(), 3, 1)
     optim = net_util.get_optim(net, net.net_spec.optim_spec)
@@ -88,42 +89,23 @@ def test_train_step_reduces_regression_loss(clock):
     x = torch.randn(64, 3)
     y = x @ torch.tensor([[1.0], [-2.0], [0.5]])
     first = loss_fn(net(x), y).item()
+    step = NetOptim(net, optim, lr_scheduler, clock)
     for _ in range(100):
-        grad_norm = net.train_step(loss_fn(net(x), y), optim, lr_scheduler, clock)
+        grad_norm = step.step(loss_fn(net(x), y))
     assert loss_fn(net(x), y).item() < 0.1 * first
     assert clock.opt_step == 100
     assert isinstance(grad_norm, float) and grad_norm > 0
 
 
-def test_train_step_clips_grad_norm(clock):
+def test_a_gradient_step_clips_grad_norm(clock):
     torch.manual_seed(0)
     net = MLPNet(make_spec(clip_grad_val=0.1), 3, 1)
     optim = torch.optim.SGD(net.parameters(), lr=0.0)
     loss = (net(torch.randn(8, 3)) * 1000).pow(2).mean()
-    grad_norm = net.train_step(loss, optim, net_util.NoOpLRScheduler(optim), clock)
+    grad_norm = NetOptim(net, optim, net_util.NoOpLRScheduler(optim), clock, net.net_spec.clip_grad_val).step(loss)
     assert grad_norm > 0.1  # the norm before clipping is reported
     after = torch.nn.utils.get_total_norm([p.grad for p in net.parameters()])
     assert after == pytest.approx(0.1, rel=1e-4)
-
-
-def test_train_step_hogwild_steps_global_and_pulls_back(clock):
-    torch.manual_seed(0)
-    spec = make_spec()
-    local, global_net = MLPNet(spec, 3, 1), MLPNet(spec, 3, 1)
-    global_optim = torch.optim.SGD(global_net.parameters(), lr=0.1)
-    before = [p.clone() for p in global_net.parameters()]
-    loss = local(torch.randn(8, 3)).pow(2).mean()
-    loss.backward(retain_graph=True)
-    expected = [b - 0.1 * p.grad for b, p in zip(before, local.parameters())]
-    sched = net_util.NoOpLRScheduler(global_optim)
-    local.set_global_net(global_net)
-    assert len(list(local.parameters())) == len(before)  # the global net is not a submodule
-    local.train_step(loss, global_optim, sched, clock)
-    for e, g, l in zip(expected, global_net.parameters(), local.parameters()):
-        assert torch.allclose(g, e) and torch.equal(g, l)
-    local_optim = torch.optim.SGD(local.parameters(), lr=0.1)
-    with pytest.raises(LabError, match="global net's optimiser"):
-        local.train_step(loss, local_optim, sched, clock)
 
 
 def test_layer_norm_after_each_hidden_linear_and_batch_norm_first():

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from slm_lab.agent.net import NETS
+from slm_lab.agent.net.optim_step import NetOptim
 from slm_lab.agent.net.recurrent import RecurrentNet
 from slm_lab.lib.error import LabError
 from slm_lab.spec import load_spec
@@ -26,14 +27,14 @@ def test_output_shapes_for_each_cell(cell_type, bidirectional):
     assert net.heads[0].in_features == 8 * (2 if bidirectional else 1)
 
 
-def test_multi_head_no_fc_layers_and_train_step(clock):
+def test_multi_head_no_fc_layers_and_a_gradient_step(clock):
     net = RecurrentNet(spec(fc_hid_layers=[], cell_type="GRU", init_fn="orthogonal_"), (4, 3), [2, 1])
     assert net.rnn.input_size == 3
     pi, v = net(torch.randn(5, 4, 3))
     assert pi.shape == (5, 2) and v.shape == (5, 1)
     optim = torch.optim.Adam(net.parameters(), lr=0.01)
     before = net.rnn.weight_hh_l0.clone()
-    net.train_step((pi.pow(2).sum() + v.pow(2).sum()), optim, torch.optim.lr_scheduler.LambdaLR(optim, lambda _: 1), clock)
+    NetOptim(net, optim, torch.optim.lr_scheduler.LambdaLR(optim, lambda _: 1), clock).step(pi.pow(2).sum() + v.pow(2).sum())
     assert not torch.equal(before, net.rnn.weight_hh_l0) and clock.opt_step == 1
 
 
