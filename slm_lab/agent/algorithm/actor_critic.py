@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from slm_lab.agent.algorithm import policy_util
-from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.base import NAN, Algorithm
 from slm_lab.agent.algorithm.reinforce import Reinforce
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
@@ -79,8 +79,8 @@ class PercentileScale:
         self.p5, self.p95 = state["p5"], state["p95"]
 
 
-class ActorCritic(Reinforce):
-    class Spec(Reinforce.Spec):
+class ActorCritic(Algorithm):
+    class Spec(Reinforce.Spec):  # REINFORCE's keys too, as in the original (center_return is unread)
         lam: float | None = None
         num_step_returns: int | None = None
         policy_loss_coef: float = 1.0
@@ -92,14 +92,13 @@ class ActorCritic(Reinforce):
         symlog: bool = False  # the critic learns symlog(V) (DreamerV3), for large returns
 
     def __init__(self, spec, memory, env, global_nets=None):
-        # Reinforce.__init__ would build a policy-only net; the nets are built here instead
-        super(Reinforce, self).__init__(spec, memory, env, global_nets)
+        super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.shared = spec.agent.net.shared
         self._build_nets(spec.agent.net, env)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.train_pd = None
+        self.entropy_bonus = policy_util.EntropyBonus(self.entropy_coef)
         self.v_norm = RunningStd() if a.normalize_v_targets else None
         self.adv_scale = PercentileScale() if a.normalize_advantages == "percentile" else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
@@ -194,6 +193,13 @@ class ActorCritic(Reinforce):
             self.v_norm.update(v_targets)
             raw_v, v_targets = self.v_norm.normalize(raw_v), self.v_norm.normalize(v_targets)
         return a.val_loss_coef * self.loss_fn(raw_v, v_targets)
+
+    def update(self) -> None:
+        self.entropy_coef.update(self.clock.frame)
+        self.explore_var.update(self.clock.frame)
+
+    def metrics(self) -> dict[str, float]:
+        return {**super().metrics(), **self.entropy_bonus.metrics(), "explore_var": self.explore_var.val}
 
     def state_dict(self) -> dict:
         """Also the running statistics of the value-target and advantage normalisers."""

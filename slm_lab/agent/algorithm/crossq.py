@@ -16,6 +16,7 @@ from __future__ import annotations
 import torch
 
 from slm_lab.agent.algorithm.sac import SoftActorCritic, calc_q_targets
+from slm_lab.agent.algorithm.target_net import TargetNets
 from slm_lab.agent.net import net_util
 
 
@@ -27,10 +28,8 @@ class CrossQ(SoftActorCritic):
         sn = self.algorithm_spec.spectral_norm
         self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
+        self.targets = TargetNets([])  # no target networks
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
-
-    def target_pairs(self) -> list:
-        return []  # no target networks
 
     def joint_q(self, q_net, states, actions, next_states, next_actions) -> tuple[torch.Tensor, torch.Tensor]:
         """(Q(s, a), Q(s', a')) from one forward in train mode; discrete: over all actions."""

@@ -26,8 +26,9 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.sarsa import SARSA
+from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
-from slm_lab.agent.net import NETS, net_util
+from slm_lab.agent.net import net_util
 
 
 class VanillaDQN(SARSA):
@@ -97,11 +98,10 @@ class DQN(VanillaDQN):
 
     def init_nets(self, net_spec, in_dim, out_dim: int) -> None:
         super().init_nets(net_spec, in_dim, out_dim)
-        # not in self.nets: it has no optimiser, and it is rebuilt from net by update()
-        self.target_net = NETS[net_spec.type](net_spec, in_dim, out_dim)
-        net_util.copy(self.net, self.target_net)
-        self.target_net.requires_grad_(False)
-        self.update_frequency = net_spec.update_frequency
+        # not in self.nets: it has no optimiser, and it follows net in update()
+        (self.target_net,) = target_copies([self.net], net_spec, in_dim, out_dim)
+        self.targets = TargetNets([(self.net, self.target_net)], net_spec.update_type, net_spec.update_frequency,
+                                  net_spec.polyak_coef)
 
     @property
     def select_net(self) -> torch.nn.Module:
@@ -113,15 +113,8 @@ class DQN(VanillaDQN):
 
     def update(self) -> None:
         super().update()
-        frame, freq = self.clock.frame, self.update_frequency
-        if frame // freq > (frame - self.env.num_envs) // freq:  # a multiple of freq was passed
-            self.update_target()
-
-    def update_target(self) -> None:
-        if self.net.net_spec.update_type == "replace":
-            net_util.copy(self.net, self.target_net)
-        else:
-            net_util.polyak_update(self.net, self.target_net, self.net.net_spec.polyak_coef)
+        if self.targets.due(self.clock.frame, self.env.num_envs):
+            self.targets.update()
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "target_net": self.target_net.state_dict()}

@@ -177,6 +177,34 @@ def entropy_bonus(pd: D.Distribution, coef: float) -> torch.Tensor | float:
     return coef * pd.entropy().mean() if coef != 0 else 0.0
 
 
+class EntropyBonus:
+    """The policy-gradient algorithms' entropy bonus and its logging, in one place.
+
+    `bonus(pd)` is β · mean H[π] with β the `coef` schedule's value; the training (mini)batch's
+    policy is kept so that `entropy`, its mean entropy, is computed only when logged (PPO's
+    epochs then do not each compute one).
+    """
+
+    def __init__(self, coef: Schedule):
+        self.coef = coef
+        self.pd: D.Distribution | None = None
+
+    def __call__(self, pd: D.Distribution) -> torch.Tensor | float:
+        self.pd = pd
+        return entropy_bonus(pd, self.coef.val)
+
+    @property
+    def entropy(self) -> torch.Tensor:
+        """Mean entropy of the last training batch's policy (nan before any training)."""
+        if self.pd is None:
+            return torch.tensor(float("nan"))
+        with torch.no_grad():
+            return self.pd.entropy().mean()
+
+    def metrics(self) -> dict[str, float]:
+        return {"entropy": float(self.entropy), "entropy_coef": self.coef.val}
+
+
 def _first(pdparam: torch.Tensor | list[torch.Tensor]) -> torch.Tensor:
     """The first head of pdparam: its leading dim is num_envs, its device the net's."""
     return pdparam[0] if isinstance(pdparam, (list, tuple)) else pdparam

@@ -29,7 +29,7 @@ class Reinforce(Algorithm):
         self.net = self.add_net("net", spec.agent.net, env.state_dim, out_dim)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.train_pd = None
+        self.entropy_bonus = policy_util.EntropyBonus(self.entropy_coef)
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
@@ -58,22 +58,5 @@ class Reinforce(Algorithm):
         self.entropy_coef.update(self.clock.frame)
         self.explore_var.update(self.clock.frame)
 
-    def entropy_bonus(self, pd: torch.distributions.Distribution) -> torch.Tensor | float:
-        """β · mean H[π] of a training batch's policy, which is kept for the logged entropy."""
-        self.train_pd = pd
-        return policy_util.entropy_bonus(pd, self.entropy_coef.val)
-
-    @property
-    def entropy(self) -> torch.Tensor:
-        """Mean entropy of the policy on the last training (mini)batch, computed when logged.
-
-        Only the last batch's is ever logged, so PPO's epochs do not each compute one.
-        """
-        if self.train_pd is None:
-            return NAN
-        with torch.no_grad():
-            return self.train_pd.entropy().mean()
-
     def metrics(self) -> dict[str, float]:
-        return {**super().metrics(), "entropy": float(self.entropy),
-                "entropy_coef": self.entropy_coef.val, "explore_var": self.explore_var.val}
+        return {**super().metrics(), **self.entropy_bonus.metrics(), "explore_var": self.explore_var.val}

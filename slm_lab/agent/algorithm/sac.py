@@ -29,8 +29,9 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
+from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
-from slm_lab.agent.net import NETS, net_util, weights
+from slm_lab.agent.net import net_util
 from slm_lab.agent.net.optim_step import optim_step
 from slm_lab.lib import logger, math_util
 
@@ -120,17 +121,11 @@ class SoftActorCritic(Algorithm):
         self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         # not in self.nets (no optimiser); they follow the online nets in update_targets
-        self.target_q1_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
-        self.target_q2_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
-        for net, target in self.target_pairs():
-            if sn:  # the same layers as the online net, for copy and polyak_update
-                weights.spectral_norm_penultimate(target)
-            net_util.copy(net, target)
-            target.requires_grad_(False)
+        self.target_q1_net, self.target_q2_net = target_copies([self.q1_net, self.q2_net], critic_spec, in_dim,
+                                                               out_dim, spectral_norm=sn)
+        self.targets = TargetNets(list(zip([self.q1_net, self.q2_net], [self.target_q1_net, self.target_q2_net])),
+                                  critic_spec.update_type, critic_spec.update_frequency, critic_spec.polyak_coef)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
-
-    def target_pairs(self) -> list[tuple[torch.nn.Module, torch.nn.Module]]:
-        return [(self.q1_net, self.target_q1_net), (self.q2_net, self.target_q2_net)]
 
     def _init_alpha(self, net_spec, env) -> None:
         a = self.algorithm_spec
@@ -260,13 +255,9 @@ class SoftActorCritic(Algorithm):
         self.alpha = self.log_alpha.detach().exp()
 
     def update_targets(self) -> None:
-        spec = self.q1_net.net_spec
-        if spec.update_type == "polyak":
-            for net, target in self.target_pairs():
-                net_util.polyak_update(net, target, spec.polyak_coef)
-        elif self.clock.frame // spec.update_frequency > (self.clock.frame - self.env.num_envs) // spec.update_frequency:
-            for net, target in self.target_pairs():
-                net_util.copy(net, target)
+        """Polyak after every gradient step; a copy only where a multiple of update_frequency was passed."""
+        if self.targets.update_type == "polyak" or self.targets.due(self.clock.frame, self.env.num_envs):
+            self.targets.update()
 
     def metrics(self) -> dict[str, float]:
         return {**super().metrics(), "alpha": float(self.alpha)}
@@ -274,7 +265,7 @@ class SoftActorCritic(Algorithm):
     def state_dict(self) -> dict:
         return {**super().state_dict(), "log_alpha": self.log_alpha.detach().clone(),
                 "alpha_optim": self.alpha_optim.state_dict(),
-                "targets": [t.state_dict() for _, t in self.target_pairs()]}
+                "targets": self.targets.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
@@ -282,5 +273,4 @@ class SoftActorCritic(Algorithm):
             self.log_alpha.copy_(state["log_alpha"])
         self.alpha = self.log_alpha.detach().exp()
         self.alpha_optim.load_state_dict(state["alpha_optim"])
-        for (_, target), sd in zip(self.target_pairs(), state["targets"]):
-            target.load_state_dict(sd)
+        self.targets.load_state_dict(state["targets"])

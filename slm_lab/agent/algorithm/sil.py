@@ -13,7 +13,6 @@ max_size, use_cer) sit in the spec's memory section beside the on-policy memory'
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 from pydantic import Field
 
@@ -30,7 +29,39 @@ def sil_losses(log_probs: torch.Tensor, v_preds: torch.Tensor, rets: torch.Tenso
     return -(log_probs * clipped_advs.detach()).mean(), 0.5 * clipped_advs.pow(2).mean()
 
 
+class SelfImitation:
+    """SIL's replay and updates for an actor-critic (SIL on A2C, PPOSIL on PPO): the on-policy
+    batches' finished episodes enter the replay, and after each on-policy update `train` adds
+    the SIL updates once the replay holds a batch."""
+
+    def __init__(self, algorithm: ActorCritic):
+        self.algorithm = algorithm
+        self.replay = SILReplay(algorithm.spec.agent.memory, algorithm.algorithm_spec.gamma)
+
+    def add(self, batch: dict[str, torch.Tensor]) -> None:
+        valid = batch.get("valid")  # an episodic memory re-sends its unfinished steps later
+        self.replay.add(batch, None if valid is None else valid.sum(0).numpy())
+
+    def train(self, loss: torch.Tensor) -> torch.Tensor:
+        """The on-policy update's loss, plus the mean SIL loss over training_iter replay batches
+        (each trained training_batch_iter times) when the replay holds a batch."""
+        if not self.replay.ready:
+            return loss
+        alg = self.algorithm
+        a, total = alg.algorithm_spec, torch.zeros(())
+        for _ in range(a.training_iter):
+            batch = self.replay.sample()
+            for _ in range(a.training_batch_iter):
+                pdparam, raw_v = alg.forward(batch["states"])
+                pd = policy_util.init_action_pd(a.action_pdtype, alg.env.action_space, pdparam)
+                policy_loss, val_loss = sil_losses(pd.log_prob(batch["actions"]), alg._to_value(raw_v), batch["rets"])
+                total += alg.step_nets(a.sil_policy_loss_coef * policy_loss, a.sil_val_loss_coef * val_loss)
+        return loss + total / a.training_iter
+
+
 class SIL(ActorCritic):
+    """A2C's update on the on-policy batch, then SIL's from the replay."""
+
     class Spec(ActorCritic.Spec):
         sil_policy_loss_coef: float = 1.0
         sil_val_loss_coef: float = 1.0
@@ -39,39 +70,39 @@ class SIL(ActorCritic):
 
     def __init__(self, spec, memory, env, global_nets=None):
         super().__init__(spec, memory, env, global_nets)
-        self.sil_replay = SILReplay(spec.agent.memory, self.algorithm_spec.gamma)
+        self.sil = SelfImitation(self)
 
     def sample(self) -> dict[str, torch.Tensor]:
         """The on-policy batch; its finished episodes also enter the SIL replay."""
         batch = super().sample()
-        valid = batch.get("valid")  # an episodic memory re-sends its unfinished steps later
-        lengths = None if valid is None else valid.sum(0).numpy()
-        self.sil_replay.add(batch, lengths)
+        self.sil.add(batch)
         return batch
 
     def train(self) -> torch.Tensor:
         if not self.schedule.due(self.memory):
             return NAN
-        loss = super().train()
-        if self.sil_replay.ready:
-            self.loss = loss + self.train_sil()
+        self.loss = self.sil.train(super().train())
         return self.loss
 
-    def train_sil(self) -> torch.Tensor:
-        a, total = self.algorithm_spec, torch.zeros(())
-        for _ in range(a.training_iter):
-            batch = self.sil_replay.sample()
-            for _ in range(a.training_batch_iter):
-                pdparam, raw_v = self.forward(batch["states"])
-                pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
-                policy_loss, val_loss = sil_losses(pd.log_prob(batch["actions"]), self._to_value(raw_v),
-                                                   batch["rets"])
-                total += self.step_nets(a.sil_policy_loss_coef * policy_loss, a.sil_val_loss_coef * val_loss)
-        return total / a.training_iter
 
+class PPOSIL(PPO):
+    """PPO's clipped update on the rollout, then SIL's from the replay."""
 
-class PPOSIL(SIL, PPO):
-    """PPO's clipped update on the rollout, then SIL's updates from the replay."""
-
-    class Spec(PPO.Spec, SIL.Spec):
+    class Spec(PPO.Spec, SIL.Spec):  # the keys only: the algorithm's one parent is PPO
         pass
+
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
+        self.sil = SelfImitation(self)
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """The rollout; its finished episodes also enter the SIL replay."""
+        batch = super().sample()
+        self.sil.add(batch)
+        return batch
+
+    def train(self) -> torch.Tensor:
+        if not self.schedule.due(self.memory):
+            return NAN
+        self.loss = self.sil.train(super().train())
+        return self.loss

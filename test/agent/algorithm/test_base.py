@@ -157,3 +157,11 @@ def test_algorithm_spec_defaults_and_required_name():
     assert spec.explore_var_spec is None
     with pytest.raises(ValueError, match="name"):
         AlgorithmSpec()
+
+
+def test_every_algorithm_has_one_parent():
+    """Shallow inheritance: each class reads top to bottom; shared pieces are helpers."""
+    from slm_lab.agent.algorithm import ALGORITHMS
+
+    assert {name: len(cls.__bases__) for name, cls in ALGORITHMS.items()} == dict.fromkeys(ALGORITHMS, 1)
+    assert ALGORITHMS["ActorCritic"].__bases__ == (Algorithm,)

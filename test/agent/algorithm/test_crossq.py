@@ -23,7 +23,7 @@ def spec(**kw) -> dict:
 
 def test_crossq_has_no_target_nets_and_one_joint_forward():
     alg = make_agent(spec(max_frame=100)).algorithm
-    assert alg.target_pairs() == [] and set(alg.nets) == {"net", "q1_net", "q2_net"}
+    assert alg.targets.pairs == [] and set(alg.nets) == {"net", "q1_net", "q2_net"}
     s, s2 = torch.randn(8, 4), torch.randn(8, 4)
     before = copy.deepcopy(alg.q1_net)  # a training forward moves the running statistics
     q, q_next = alg.joint_q(alg.q1_net, s, None, s2, None)

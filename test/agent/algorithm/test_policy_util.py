@@ -82,6 +82,20 @@ def test_entropy_bonus_by_hand():
     assert policy_util.entropy_bonus(pd, 0.0) == 0.0  # no bonus: nothing for the backward pass
 
 
+def test_entropy_bonus_keeps_the_batch_policy_for_the_logged_entropy():
+    coef = policy_util.Schedule(ScheduleSpec(name="linear_decay", start_val=0.1, end_val=0.0, start_step=0, end_step=10))
+    bonus = policy_util.EntropyBonus(coef)
+    assert np.isnan(bonus.metrics()["entropy"]) and bonus.metrics()["entropy_coef"] == 0.1  # before training
+    logits = torch.tensor([[0.0, 0.0], [0.0, float(np.log(3.0))]], requires_grad=True)
+    pd = policy_util.init_action_pd("Categorical", spaces.Discrete(2), logits)
+    mean_h = (0.693147 + 0.562335) / 2  # as above
+    assert bonus(pd).item() == pytest.approx(0.1 * mean_h, abs=1e-6) and bonus.pd is pd
+    coef.update(5)  # β follows its schedule: 0.05 at step 5 of 10
+    assert bonus(pd).item() == pytest.approx(0.05 * mean_h, abs=1e-6)
+    assert bonus.metrics() == {"entropy": pytest.approx(mean_h, abs=1e-6), "entropy_coef": 0.05}
+    assert not bonus.entropy.requires_grad
+
+
 def test_init_action_pd_normal_sums_log_prob_over_action_dims():
     loc = torch.tensor([[0.0, 1.0], [0.5, -0.5]])
     log_std = torch.tensor([[0.0, float(np.log(2.0))], [0.0, 0.0]])

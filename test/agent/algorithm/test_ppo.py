@@ -86,7 +86,7 @@ def test_ppo_logs_the_entropy_of_its_last_minibatch_at_zero_coefficient():
         torch.nn.init.zeros_(p)  # logits 0 before training: H = log 2
     collect_rollout(agent)  # 4 steps of 4 envs, two minibatches of 8 per epoch
     agent.algorithm.train()
-    pd = agent.algorithm.train_pd
+    pd = agent.algorithm.entropy_bonus.pd
     assert pd.logits.shape[0] == 8  # the last minibatch's policy, before its optimiser step
     # three Adam steps moved the zero net away from uniform, so H < log 2, but barely
     entropy = agent.algorithm.metrics()["entropy"]

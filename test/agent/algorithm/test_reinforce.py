@@ -54,7 +54,7 @@ def test_reinforce_loss_by_hand(center_return, expected):
     assert agent.algorithm.schedule.due(agent.memory)
     loss = agent.algorithm.train()
     assert loss.item() == pytest.approx(expected, abs=1e-6)
-    assert agent.algorithm.entropy.item() == pytest.approx(math.log(2))
+    assert agent.algorithm.entropy_bonus.entropy.item() == pytest.approx(math.log(2))
 
 
 def test_reinforce_waits_for_a_finished_episode():
