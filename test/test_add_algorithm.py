@@ -47,7 +47,7 @@ class MeanBaselineReinforce(Algorithm):
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, float("nan")).numpy()
 
     def train(self):
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         a, batch = self.algorithm_spec, self.memory.sample()
         valid = batch["valid"]  # OnPolicyReplay: the steps of finished episodes
@@ -56,7 +56,7 @@ class MeanBaselineReinforce(Algorithm):
         self.baseline += a.baseline_rate * (float(rets.mean()) - self.baseline)
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, self.net(batch["states"][valid]))
         loss = -(pd.log_prob(batch["actions"][valid]) * advs).mean()
-        self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        self.grad_norm = self.optims["net"].step(loss)
         self.loss = loss.detach()
         return self.loss
 

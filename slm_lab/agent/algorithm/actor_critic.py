@@ -21,9 +21,9 @@ import numpy as np
 import torch
 
 from slm_lab.agent.algorithm import policy_util
-from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.base import NAN, Algorithm
 from slm_lab.agent.algorithm.reinforce import Reinforce
-from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay, OnPolicyReplay
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
 from slm_lab.agent.net.base import actor_critic_specs
 from slm_lab.lib import math_util
@@ -79,8 +79,8 @@ class PercentileScale:
         self.p5, self.p95 = state["p5"], state["p95"]
 
 
-class ActorCritic(Reinforce):
-    class Spec(Reinforce.Spec):
+class ActorCritic(Algorithm):
+    class Spec(Reinforce.Spec):  # REINFORCE's keys too, as in the original (center_return is unread)
         lam: float | None = None
         num_step_returns: int | None = None
         policy_loss_coef: float = 1.0
@@ -92,23 +92,22 @@ class ActorCritic(Reinforce):
         symlog: bool = False  # the critic learns symlog(V) (DreamerV3), for large returns
 
     def __init__(self, spec, memory, env, global_nets=None):
-        # Reinforce.__init__ would build a policy-only net; the nets are built here instead
-        super(Reinforce, self).__init__(spec, memory, env, global_nets)
+        super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.shared = spec.agent.net.shared
         self._build_nets(spec.agent.net, env)
         self.entropy_coef = policy_util.Schedule(a.entropy_coef_spec, default=0.0)
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
-        self.train_pd = None
+        self.entropy_bonus = policy_util.EntropyBonus(self.entropy_coef)
         self.v_norm = RunningStd() if a.normalize_v_targets else None
         self.adv_scale = PercentileScale() if a.normalize_advantages == "percentile" else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
-        self._set_rollout(a.num_step_returns or a.training_frequency)
 
-    def _set_rollout(self, steps: int) -> None:
-        """A batch memory trains every `steps` vector steps: the rollout the targets span."""
-        if isinstance(self.memory, OnPolicyBatchReplay) and not isinstance(self.memory, OnPolicyReplay):
-            self.memory.capacity = steps
+    def train_schedule(self) -> TrainSchedule:
+        """On a memory of vector steps, a rollout of num_step_returns steps when given."""
+        a = self.algorithm_spec
+        every = (a.num_step_returns or a.training_frequency) if self.memory.unit == "step" else a.training_frequency
+        return TrainSchedule.of(self.memory, every)
 
     def _build_nets(self, net_spec, env) -> None:
         pd_dim = policy_util.get_pdparam_dim(self.algorithm_spec.action_pdtype, env.action_space)
@@ -195,6 +194,13 @@ class ActorCritic(Reinforce):
             raw_v, v_targets = self.v_norm.normalize(raw_v), self.v_norm.normalize(v_targets)
         return a.val_loss_coef * self.loss_fn(raw_v, v_targets)
 
+    def update(self) -> None:
+        self.entropy_coef.update(self.clock.frame)
+        self.explore_var.update(self.clock.frame)
+
+    def metrics(self) -> dict[str, float]:
+        return {**super().metrics(), **self.entropy_bonus.metrics(), "explore_var": self.explore_var.val}
+
     def state_dict(self) -> dict:
         """Also the running statistics of the value-target and advantage normalisers."""
         stats = {k: getattr(self, k).state_dict() for k in ("v_norm", "adv_scale") if getattr(self, k)}
@@ -210,7 +216,7 @@ class ActorCritic(Reinforce):
         return self.memory.sample()
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         batch = self.sample()
         valid = batch.get("valid")  # an episodic memory's steps of finished episodes
@@ -228,17 +234,15 @@ class ActorCritic(Reinforce):
 
     def step_nets(self, policy_loss: torch.Tensor, val_loss: torch.Tensor) -> torch.Tensor:
         """One optimiser step: on the summed loss for a shared net, else one per net."""
+        loss = policy_loss + val_loss
         if self.shared:
-            loss = policy_loss + val_loss
-            self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+            self.grad_norm = self.optims["net"].step(loss)
         else:
-            self.net.zero_grads(self.optims["net"])
-            self.critic_net.zero_grads(self.optims["critic_net"])
-            loss = policy_loss + val_loss
+            actor, critic = self.optims["net"], self.optims["critic_net"]
+            actor.zero_grad()
+            critic.zero_grad()
             # the nets share no parameter: one backward pass gives each the gradient of its own loss
             loss.backward()
-            self.grad_norm = self.net.step_grads(
-                policy_loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
-            self.critic_net.step_grads(
-                val_loss, self.optims["critic_net"], self.lr_schedulers["critic_net"], self.clock)
+            self.grad_norm = actor.apply(policy_loss)
+            critic.apply(val_loss)
         return loss.detach()

@@ -12,9 +12,9 @@ Truncated steps bootstrap from the final observation (Pardo et al. 2018); termin
 With PrioritizedReplay the per-transition loss is weighted by the importance-sampling weights
 and |y − Q(s, a)| becomes the new priorities.
 
-Schedule keys keep the original lab's meaning: training is due every `training_frequency`
-transitions (a vector step adds num_envs) after `training_start_step` transitions (the memory
-decides); each time, `training_iter` batches are sampled and each is trained on
+Schedule keys keep the original lab's meaning (train_schedule.py): training is due every
+`training_frequency` transitions (a vector step adds num_envs) after `training_start_step`
+transitions are stored; each time, `training_iter` batches are sampled and each is trained on
 `training_batch_iter` times. The target net is updated every `net.update_frequency` frames:
 "replace" copies the net, "polyak" sets target ← polyak_coef · net + (1 − polyak_coef) · target.
 """
@@ -26,7 +26,9 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.sarsa import SARSA
-from slm_lab.agent.net import NETS, net_util
+from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
+from slm_lab.agent.net import net_util
 
 
 class VanillaDQN(SARSA):
@@ -41,6 +43,11 @@ class VanillaDQN(SARSA):
         super().__init__(spec, memory, env, global_nets)
         # elementwise, so that PER's importance-sampling weights can weigh each transition
         self.loss_fn = net_util.get_loss_fn({**spec.agent.net.loss_spec, "reduction": "none"})
+
+    def train_schedule(self) -> TrainSchedule:
+        a = self.algorithm_spec
+        return TrainSchedule.of(self.memory, a.training_frequency, a.training_start_step, a.training_iter,
+                                a.training_batch_iter)
 
     @property
     def select_net(self) -> torch.nn.Module:
@@ -68,20 +75,19 @@ class VanillaDQN(SARSA):
         return loss, (target - q_sa.detach()).abs()
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
-        a = self.algorithm_spec
+        sched = self.schedule
         total = torch.zeros((), device=self.device)
-        for batch in self.memory.sample_batches(a.training_iter):
+        for batch in self.memory.sample_batches(sched.iters):
             batch = self.to_device(batch)
-            for _ in range(a.training_batch_iter):
+            for _ in range(sched.batch_iters):
                 loss, td_error = self.calc_q_loss(batch)
-                self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"],
-                                                     self.clock)
+                self.grad_norm = self.optims["net"].step(loss)
                 total += loss.detach()
                 if hasattr(self.memory, "update_priorities"):
                     self.memory.update_priorities(td_error)
-        self.loss = total / (a.training_iter * a.training_batch_iter)
+        self.loss = total / (sched.iters * sched.batch_iters)
         return self.loss
 
 
@@ -92,11 +98,10 @@ class DQN(VanillaDQN):
 
     def init_nets(self, net_spec, in_dim, out_dim: int) -> None:
         super().init_nets(net_spec, in_dim, out_dim)
-        # not in self.nets: it has no optimiser, and it is rebuilt from net by update()
-        self.target_net = NETS[net_spec.type](net_spec, in_dim, out_dim)
-        net_util.copy(self.net, self.target_net)
-        self.target_net.requires_grad_(False)
-        self.update_frequency = net_spec.update_frequency
+        # not in self.nets: it has no optimiser, and it follows net in update()
+        (self.target_net,) = target_copies([self.net], net_spec, in_dim, out_dim)
+        self.targets = TargetNets([(self.net, self.target_net)], net_spec.update_type, net_spec.update_frequency,
+                                  net_spec.polyak_coef)
 
     @property
     def select_net(self) -> torch.nn.Module:
@@ -108,15 +113,8 @@ class DQN(VanillaDQN):
 
     def update(self) -> None:
         super().update()
-        frame, freq = self.clock.frame, self.update_frequency
-        if frame // freq > (frame - self.env.num_envs) // freq:  # a multiple of freq was passed
-            self.update_target()
-
-    def update_target(self) -> None:
-        if self.net.net_spec.update_type == "replace":
-            net_util.copy(self.net, self.target_net)
-        else:
-            net_util.polyak_update(self.net, self.target_net, self.net.net_spec.polyak_coef)
+        if self.targets.due(self.clock.frame, self.env.num_envs):
+            self.targets.update()
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "target_net": self.target_net.state_dict()}

@@ -29,7 +29,9 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
-from slm_lab.agent.net import NETS, net_util, weights
+from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
+from slm_lab.agent.algorithm.train_schedule import TrainSchedule
+from slm_lab.agent.net import net_util
 from slm_lab.agent.net.optim_step import optim_step
 from slm_lab.lib import logger, math_util
 
@@ -72,7 +74,7 @@ def symlog_loss(loss_fn, q: torch.Tensor, y: torch.Tensor, symlog: bool) -> torc
 
 class SoftActorCritic(Algorithm):
     class Spec(AlgorithmSpec):
-        training_start_step: int | None = None  # frames of random actions first (read by Replay)
+        training_start_step: int | None = None  # frames of random actions, then training; None: batch_size
         training_iter: int | None = Field(None, ge=1)  # gradient steps per training; None: num_envs
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
         target_entropy: float | Literal["auto"] = "auto"
@@ -89,14 +91,18 @@ class SoftActorCritic(Algorithm):
         super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.is_discrete = env.is_discrete
-        self.training_iter = a.training_iter or env.num_envs  # one gradient step per frame
-        self.training_start_step = memory.batch_size if a.training_start_step is None else a.training_start_step
         self._init_action_scale(env.action_space)
         self.net = self.add_net("net", spec.agent.net, env.state_dim,
                                 policy_util.get_pdparam_dim(a.action_pdtype, env.action_space))
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
+
+    def train_schedule(self) -> TrainSchedule:
+        """training_iter gradient steps a training, one per frame (num_envs) by default."""
+        a = self.algorithm_spec
+        return TrainSchedule.of(self.memory, a.training_frequency, a.training_start_step,
+                                a.training_iter or self.env.num_envs)
 
     def _init_action_scale(self, space) -> None:
         if self.is_discrete:
@@ -115,17 +121,11 @@ class SoftActorCritic(Algorithm):
         self.q1_net = self.add_net("q1_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         self.q2_net = self.add_net("q2_net", critic_spec, in_dim, out_dim, spectral_norm=sn)
         # not in self.nets (no optimiser); they follow the online nets in update_targets
-        self.target_q1_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
-        self.target_q2_net = NETS[critic_spec.type](critic_spec, in_dim, out_dim)
-        for net, target in self.target_pairs():
-            if sn:  # the same layers as the online net, for copy and polyak_update
-                weights.spectral_norm_penultimate(target)
-            net_util.copy(net, target)
-            target.requires_grad_(False)
+        self.target_q1_net, self.target_q2_net = target_copies([self.q1_net, self.q2_net], critic_spec, in_dim,
+                                                               out_dim, spectral_norm=sn)
+        self.targets = TargetNets(list(zip([self.q1_net, self.q2_net], [self.target_q1_net, self.target_q2_net])),
+                                  critic_spec.update_type, critic_spec.update_frequency, critic_spec.polyak_coef)
         self.q_loss_fn = net_util.get_loss_fn(critic_spec.loss_spec)
-
-    def target_pairs(self) -> list[tuple[torch.nn.Module, torch.nn.Module]]:
-        return [(self.q1_net, self.target_q1_net), (self.q2_net, self.target_q2_net)]
 
     def _init_alpha(self, net_spec, env) -> None:
         a = self.algorithm_spec
@@ -151,7 +151,7 @@ class SoftActorCritic(Algorithm):
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
-        if self.clock.frame < self.training_start_step:
+        if self.clock.frame < self.schedule.start:
             return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
         u = self.action_pd(torch.from_numpy(state)).sample()
         return (u if self.is_discrete else self.squash(u)).numpy()
@@ -217,12 +217,12 @@ class SoftActorCritic(Algorithm):
     # --- training ---
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         total = torch.zeros(())
-        for batch in self.memory.sample_batches(self.training_iter):
+        for batch in self.memory.sample_batches(self.schedule.iters):
             total += self.train_step(batch)
-        self.loss = total / self.training_iter
+        self.loss = total / self.schedule.iters
         return self.loss
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -243,8 +243,7 @@ class SoftActorCritic(Algorithm):
     def step(self, name: str, loss: torch.Tensor) -> float:
         # the actor's loss runs through both critics: computing their weight gradients too would
         # cost a fifth of the actor's step (256-wide nets), so each net backpropagates into its own
-        return self.nets[name].train_step(loss, self.optims[name], self.lr_schedulers[name], self.clock,
-                                          own_grads_only=True)
+        return self.optims[name].step(loss, own_grads_only=True)
 
     def step_alpha(self, alpha_loss: torch.Tensor) -> None:
         self.alpha_optim.zero_grad(set_to_none=True)
@@ -256,13 +255,9 @@ class SoftActorCritic(Algorithm):
         self.alpha = self.log_alpha.detach().exp()
 
     def update_targets(self) -> None:
-        spec = self.q1_net.net_spec
-        if spec.update_type == "polyak":
-            for net, target in self.target_pairs():
-                net_util.polyak_update(net, target, spec.polyak_coef)
-        elif self.clock.frame // spec.update_frequency > (self.clock.frame - self.env.num_envs) // spec.update_frequency:
-            for net, target in self.target_pairs():
-                net_util.copy(net, target)
+        """Polyak after every gradient step; a copy only where a multiple of update_frequency was passed."""
+        if self.targets.update_type == "polyak" or self.targets.due(self.clock.frame, self.env.num_envs):
+            self.targets.update()
 
     def metrics(self) -> dict[str, float]:
         return {**super().metrics(), "alpha": float(self.alpha)}
@@ -270,7 +265,7 @@ class SoftActorCritic(Algorithm):
     def state_dict(self) -> dict:
         return {**super().state_dict(), "log_alpha": self.log_alpha.detach().clone(),
                 "alpha_optim": self.alpha_optim.state_dict(),
-                "targets": [t.state_dict() for _, t in self.target_pairs()]}
+                "targets": self.targets.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
@@ -278,5 +273,4 @@ class SoftActorCritic(Algorithm):
             self.log_alpha.copy_(state["log_alpha"])
         self.alpha = self.log_alpha.detach().exp()
         self.alpha_optim.load_state_dict(state["alpha_optim"])
-        for (_, target), sd in zip(self.target_pairs(), state["targets"]):
-            target.load_state_dict(sd)
+        self.targets.load_state_dict(state["targets"])

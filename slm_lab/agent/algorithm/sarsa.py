@@ -85,11 +85,11 @@ class SARSA(Algorithm):
         return self.loss_fn(q_sa, target)
 
     def train(self) -> torch.Tensor:
-        if not self.memory.ready:
+        if not self.schedule.due(self.memory):
             return NAN
         batch = self.to_device(self.memory.sample())
         loss = self.calc_q_loss(batch)
-        self.grad_norm = self.net.train_step(loss, self.optims["net"], self.lr_schedulers["net"], self.clock)
+        self.grad_norm = self.optims["net"].step(loss)
         self.loss = loss.detach()
         return self.loss
 

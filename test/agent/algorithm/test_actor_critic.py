@@ -47,7 +47,7 @@ def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
     agent = make_agent(spec)
     env, alg = agent.algorithm.env, agent.algorithm
     state = env.reset()
-    while not agent.memory.ready:
+    while not agent.algorithm.schedule.due(agent.memory):
         action = agent.act(state)
         next_state, reward, terminated, truncated, info = env.step(action)
         agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
@@ -62,7 +62,7 @@ def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
 
 def test_nstep_sets_the_rollout_length():
     agent = make_agent(cartpole_spec(a2c(num_step_returns=5, training_frequency=32), A2C_NET, max_frame=100))
-    assert agent.memory.capacity == 5
+    assert agent.algorithm.schedule.every == 5
 
 
 @pytest.mark.parametrize("shared, use_same_optim, lrs", [
@@ -73,7 +73,7 @@ def test_nstep_sets_the_rollout_length():
 def test_actor_critic_nets_and_optimisers(shared, use_same_optim, lrs):
     net = {**A2C_NET, "shared": shared, "use_same_optim": use_same_optim}
     alg = make_agent(cartpole_spec(a2c(lam=0.9), net, max_frame=100)).algorithm
-    assert {k: o.param_groups[0]["lr"] for k, o in alg.optims.items()} == lrs
+    assert {k: o.optim.param_groups[0]["lr"] for k, o in alg.optims.items()} == lrs
     pdparam, v = alg.forward(torch.zeros(3, 4))
     assert pdparam.shape == (3, 2) and v.shape == (3,)
 
@@ -91,8 +91,8 @@ def test_separate_nets_step_as_if_each_had_its_own_backward():
 
     one.step_nets(*losses(one))
     policy_loss, val_loss = losses(ref)
-    ref.net.train_step(policy_loss, ref.optims["net"], ref.lr_schedulers["net"], ref.clock)
-    ref.critic_net.train_step(val_loss, ref.optims["critic_net"], ref.lr_schedulers["critic_net"], ref.clock)
+    ref.optims["net"].step(policy_loss)
+    ref.optims["critic_net"].step(val_loss)
     for a, b in zip([*one.net.parameters(), *one.critic_net.parameters()],
                     [*ref.net.parameters(), *ref.critic_net.parameters()]):
         assert torch.equal(a, b)
