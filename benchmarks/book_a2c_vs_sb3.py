@@ -30,7 +30,7 @@ CHECKPOINT = 500  # the spec's log_frequency
 
 
 def load_book_spec(path: str):
-    from slm_lab.spec import load_spec
+    from slm_lab.spec.validate import load_spec
 
     spec = load_spec(path, SPEC_NAME)
     a, net, env = spec.agent.algorithm, spec.agent.net, spec.env
@@ -46,7 +46,7 @@ def load_book_spec(path: str):
 def run_lab(spec_file: str, seed: int) -> tuple[float, float]:
     from slm_lab.experiment.control import Session
     from slm_lab.experiment.run_data import RunDir
-    from slm_lab.spec import load_spec_dict
+    from slm_lab.spec.validate import load_spec_dict
 
     d = load_book_spec(spec_file).model_dump()
     d["meta"]["max_session"] = 1

@@ -52,7 +52,7 @@ def lab_spec(steps: int) -> dict:
 def run_lab(seed: int, steps: int) -> tuple[float, float]:
     from slm_lab.experiment.control import Session
     from slm_lab.experiment.run_data import RunDir
-    from slm_lab.spec import load_spec_dict
+    from slm_lab.spec.validate import load_spec_dict
 
     with tempfile.TemporaryDirectory() as tmp:
         session = Session(load_spec_dict(lab_spec(steps)), RunDir.create("dqn_zoo", tmp), 0, 0, seed=seed)

@@ -52,7 +52,7 @@ def rollout_frames(spec) -> int:
 def lab_spec(book: Path, algo: str, frames: int, num_envs: int, gpu: bool, sets: dict[str, str]):
     """The book spec with the run cut to about `frames` (rounded up to whole warm-ups of whole
     rollouts), a log checkpoint after every warm-up's worth of frames, one eval checkpoint at the end."""
-    from slm_lab.spec import load_spec
+    from slm_lab.spec.validate import load_spec
 
     rel_path, spec_name = SPECS[algo]
     spec_file = book / rel_path

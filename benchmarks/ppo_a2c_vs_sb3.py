@@ -40,7 +40,7 @@ LAB_SPECS = {"ppo": ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", 100_000)
 
 def lab_spec(algo: str, steps: int):
     """The library spec with the run shortened to `steps` and its linear decays ending there."""
-    from slm_lab.spec import load_spec, load_spec_dict
+    from slm_lab.spec.validate import load_spec, load_spec_dict
 
     spec_file, spec_name, _ = LAB_SPECS[algo]
     d = load_spec(spec_file, spec_name).model_dump()

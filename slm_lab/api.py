@@ -16,7 +16,7 @@ from slm_lab.experiment import lab
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
 from slm_lab.policy import Policy
-from slm_lab.spec import spec_to_dict
+from slm_lab.spec.validate import spec_to_dict
 from slm_lab.spec.loader import read_spec_file, resolve_spec_path
 
 TRAIN_MODES = ("dev", "train", "search")  # and train@{run_dir|latest}
@@ -108,7 +108,7 @@ def load(run_or_session: str | Path | Result, checkpoint: str = "best") -> Polic
         return run_or_session.load(checkpoint=checkpoint)
     spec_path = _session_spec(Path(run_or_session))
     from slm_lab.experiment.enjoy import trained_agent
-    from slm_lab.spec import load_spec
+    from slm_lab.spec.validate import load_spec
 
     (spec_name,) = read_spec_file(spec_path)
     prename = spec_path.name.removesuffix("_spec.json")

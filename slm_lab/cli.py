@@ -115,7 +115,7 @@ def show(
 ) -> None:
     import json
 
-    from slm_lab.spec import load_spec, spec_to_dict
+    from slm_lab.spec.validate import load_spec, spec_to_dict
 
     typer.echo(json.dumps(spec_to_dict(load_spec(spec_file, spec_name, _parse_sets(sets))), indent=2))
 

@@ -14,7 +14,7 @@ import torch
 import slm_lab
 from slm_lab.experiment import checkpoint
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import load_spec, load_spec_dict
+from slm_lab.spec.validate import load_spec, load_spec_dict
 from test.experiment.test_control import spec as crash_spec
 from test.experiment.test_enjoy import saved_session
 from test.test_cli import GOOD

@@ -23,7 +23,7 @@ import pytest
 from slm_lab.cli import DEMO
 from slm_lab.experiment import lab
 from slm_lab.lib import logger
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 from slm_lab.spec.loader import resolve_spec_path
 
 ROOT = Path(__file__).resolve().parents[1]

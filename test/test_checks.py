@@ -8,7 +8,7 @@ import pytest
 
 from slm_lab.cli import main
 from slm_lab.lib.error import SpecError
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 from test.test_cli import GOOD
 
 PPO_YAML = """s:

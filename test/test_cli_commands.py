@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from slm_lab.cli import app
 from slm_lab.experiment.lab import format_wall
-from slm_lab.spec import load_spec, load_spec_dict
+from slm_lab.spec.validate import load_spec, load_spec_dict
 from test.test_checks import cli, write_spec
 from test.test_cli import GOOD
 

@@ -16,7 +16,7 @@ from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel
 
 from slm_lab.experiment import lab
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 from slm_lab.spec.loader import SPEC_DIR
 from test.test_checks import cli
 

@@ -7,6 +7,7 @@ loads the third-party modules the lab needs (found by a first child that imports
 then forks a child per module, each starting with no `slm_lab` module in `sys.modules`.
 """
 
+import ast
 import os
 import subprocess
 import sys
@@ -110,3 +111,85 @@ def test_a_cycle_is_caught_whichever_module_comes_first(tmp_path):
 def test_every_module_imports_alone():
     report = failures(module_names(), ROOT)
     assert report == "", f"modules that fail to import alone:\n{report}"
+
+
+# Modules that import by name on purpose, not to dodge a cycle: the package's lazy API (so that
+# `import slm_lab.cli` stays quick) and `env.name = "package.module:Class"` (the user's module).
+IMPORTLIB_USERS = {"slm_lab", "slm_lab.env.base"}
+# The one import that still runs against the layers, from inside a function: EnvSpec checks the
+# env's keyword arguments against its constructor (env/kwargs.py), and the env package imports
+# EnvSpec. Moving that check above the env (spec/validate.py) changes where EnvSpec raises.
+KNOWN_BACK_EDGES = {("slm_lab.spec.sections", "slm_lab.env.kwargs")}
+
+
+def imported_names(path: Path, module: str) -> set[str]:
+    """Every slm_lab module a file's import statements name, those inside functions included,
+    with the packages above each (importing a.b.c runs a/__init__ and a/b/__init__ first)."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative: from the package `level - 1` above this one
+                parts = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(parts + ([base] if base else []))
+            names |= {base} | {f"{base}.{a.name}" for a in node.names}
+    return {".".join(n.split(".")[:i]) for n in names if n.split(".")[0] == "slm_lab"
+            for i in range(1, n.count(".") + 2)}
+
+
+def import_graph() -> dict[str, set[str]]:
+    """module → the lab modules its import statements load (its own packages left out)."""
+    paths = {name: ROOT.joinpath(*name.split(".")).with_suffix(".py") for name in module_names()}
+    paths = {n: p if p.exists() else p.with_suffix("") / "__init__.py" for n, p in paths.items()}
+    return {m: {t for t in imported_names(p, m) if t in paths and t != m and not m.startswith(t + ".")}
+            for m, p in paths.items()}
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One cycle of the graph as a path that ends where it starts, or []."""
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+
+    def visit(node, path):
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if nxt not in state and (cycle := visit(nxt, path + [nxt])):
+                return cycle
+        state[node] = 2
+        return []
+
+    return next((c for n in sorted(graph) if n not in state and (c := visit(n, [n]))), [])
+
+
+def test_the_cycle_finder_finds_one():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) == []
+
+
+def test_the_import_graph_has_no_cycle_even_through_function_local_imports():
+    """A function-local import runs late, so it can hide a cycle that `test_every_module_imports_alone`
+    never sees: here every import statement counts."""
+    graph = import_graph()
+    assert "slm_lab.agent.algorithm" in graph["slm_lab.spec.validate"]  # a plain import of the registries
+    assert graph["slm_lab.spec"] == set()  # the ground floor loads without the floor above
+    for source, target in KNOWN_BACK_EDGES:
+        assert target in graph[source], f"{source} no longer imports {target}: drop it from KNOWN_BACK_EDGES"
+        graph[source] -= {t for t in graph[source] if target == t or target.startswith(t + ".")}
+    assert find_cycle(graph) == []
+
+
+def test_no_module_imports_by_name_but_those_that_must():
+    """importlib.import_module or __import__ hides an import from readers and from the graph above."""
+    users = set()
+    for name in module_names():
+        path = ROOT.joinpath(*name.split(".")).with_suffix(".py")
+        path = path if path.exists() else path.with_suffix("") / "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text())):
+            called = node.func if isinstance(node, ast.Call) else None
+            if getattr(called, "attr", getattr(called, "id", None)) in ("import_module", "__import__"):
+                users.add(name)
+    assert users == IMPORTLIB_USERS

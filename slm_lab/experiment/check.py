@@ -7,7 +7,7 @@ from typing import Any
 
 from slm_lab.experiment.preflight import check_runnable
 from slm_lab.lib.error import LabError
-from slm_lab.spec import fan_out_sets, load_spec
+from slm_lab.spec.validate import fan_out_sets, load_spec
 from slm_lab.spec.loader import read_spec_file, resolve_spec_path
 
 

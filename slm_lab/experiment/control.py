@@ -25,7 +25,7 @@ from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, plot, util
 from slm_lab.lib.error import LabError
 from slm_lab.lib.signals import StopRequest
-from slm_lab.spec import Spec, load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import Spec, load_spec_dict, spec_to_dict
 
 log = logger.get_logger(__name__)
 

@@ -17,7 +17,7 @@ from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
 from slm_lab.lib.error import LabError
-from slm_lab.spec import Spec
+from slm_lab.spec.validate import Spec
 
 
 CHECKPOINTS = {"best": "_ckpt-best", "last": ""}  # model files: the best eval checkpoint's, the last one's

@@ -18,7 +18,7 @@ from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
-from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
+from slm_lab.spec.validate import Spec, fan_out_sets, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000

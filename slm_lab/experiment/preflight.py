@@ -17,7 +17,7 @@ from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
 from slm_lab.lib import logger
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import Spec
+from slm_lab.spec.validate import Spec
 
 log = logger.get_logger(__name__)
 

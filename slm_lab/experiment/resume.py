@@ -18,7 +18,7 @@ from slm_lab.experiment.control import recorded_seeds
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import Spec, load_spec, load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import Spec, load_spec, load_spec_dict, spec_to_dict
 from slm_lab.spec.env_ids import map_spec_env_ids
 from slm_lab.spec.template import apply_overrides, split_sets
 

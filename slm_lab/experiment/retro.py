@@ -22,7 +22,7 @@ from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, plot, plot_search, util
 from slm_lab.lib.error import LabError, did_you_mean
 from slm_lab.lib.plot import GraphInfo
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 log = logger.get_logger(__name__)
 KEEP_MODELS = 3  # the best trials of an experiment keep their model files

@@ -21,7 +21,7 @@ from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import Spec, load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import Spec, load_spec_dict, spec_to_dict
 
 log = logger.get_logger(__name__)
 METRIC, MODE = "total_reward_ma", "max"

@@ -1,5 +1,7 @@
-"""Spec files → one typed canonical spec (docs/ARCHITECTURE.md §3)."""
+"""Spec files → one typed canonical spec (docs/ARCHITECTURE.md §3): `slm_lab.spec.validate`
+(`load_spec`, `load_spec_dict`, `Spec`) is the entry point.
 
-from slm_lab.spec.validate import Spec, fan_out_sets, load_spec, load_spec_dict, spec_to_dict
-
-__all__ = ["Spec", "fan_out_sets", "load_spec", "load_spec_dict", "spec_to_dict"]
+The package imports none of its modules, so that the ground-floor schema types (`base`,
+`sections`), which the agent and env packages import, load without the validation pipeline
+above them (validate.py imports the agent registries).
+"""

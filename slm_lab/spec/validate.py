@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import importlib
 import re
 import types
 import typing
@@ -15,6 +14,9 @@ from typing import Any, Union
 from pydantic import BaseModel, SerializeAsAny, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from slm_lab.agent import algorithm as algorithms
+from slm_lab.agent import memory as memories
+from slm_lab.agent import net as nets
 from slm_lab.lib.error import SpecError, did_you_mean
 from slm_lab.spec.base import SpecModel
 from slm_lab.spec.env_ids import map_spec_env_ids
@@ -26,20 +28,19 @@ from slm_lab.spec.sections import EnvSpec, MetaSpec
 from slm_lab.spec.sets import check_set_variables
 from slm_lab.spec.template import apply_overrides, fill_templates, spec_params_sets, split_sets
 
-# kind → (registry module, registry, planned names, the key naming the class)
+# kind → (registry package, its registry, its planned names, the key naming the class); the
+# registries are read when a spec is validated, so that one replaced since (a test's) counts
 _COMPONENTS = {
-    "algorithm": ("slm_lab.agent.algorithm", "ALGORITHMS", "PLANNED_ALGORITHMS", "name"),
-    "memory": ("slm_lab.agent.memory", "MEMORIES", "PLANNED_MEMORIES", "name"),
-    "net": ("slm_lab.agent.net", "NETS", "PLANNED_NETS", "type"),
+    "algorithm": (algorithms, "ALGORITHMS", "PLANNED_ALGORITHMS", "name"),
+    "memory": (memories, "MEMORIES", "PLANNED_MEMORIES", "name"),
+    "net": (nets, "NETS", "PLANNED_NETS", "type"),
 }
 _FIELD_KIND = {"algorithm": "algorithm", "memory": "memory", "net": "net", "critic_net": "net"}
 
 
 def _registry(kind: str) -> tuple[dict[str, type], set[str]]:
-    # imported here: the agent packages import slm_lab.spec.base, so a top-level import would cycle
-    module_name, registry, planned, _ = _COMPONENTS[kind]
-    module = importlib.import_module(module_name)
-    return getattr(module, registry, {}), set(getattr(module, planned, set()))
+    package, registry, planned, _ = _COMPONENTS[kind]
+    return getattr(package, registry, {}), set(getattr(package, planned, set()))
 
 
 def component_class(kind: str, name: Any) -> type:

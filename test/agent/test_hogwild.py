@@ -12,7 +12,7 @@ from slm_lab.env.clock import Clock
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 from test.agent.algorithm.learning import cartpole_spec, make_agent
 

@@ -13,7 +13,7 @@ from slm_lab.env import make_env
 from slm_lab.experiment import checkpoint
 from slm_lab.lib import util
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 from test.agent.algorithm.test_dqn import dqn_spec
 from test.experiment.test_control import spec as reinforce_spec
 

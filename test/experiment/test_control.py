@@ -7,7 +7,7 @@ import torch
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 
 def spec(max_session, seed, env="test.experiment.crash_env:CrashOnSeed1001"):

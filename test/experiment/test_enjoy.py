@@ -13,7 +13,7 @@ from slm_lab.experiment import checkpoint, enjoy
 from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import load_spec_dict, spec_to_dict
 from test.experiment.test_control import spec as crash_spec
 from test.test_cli import GOOD
 

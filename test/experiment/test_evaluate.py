@@ -3,7 +3,7 @@ import numpy as np
 from slm_lab.experiment.control import Session
 from slm_lab.experiment.evaluate import RigorousEval, run_episodes
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 from test.experiment.test_control import spec
 
 

@@ -4,7 +4,7 @@ import pytest
 
 from slm_lab.experiment import lab, resume
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 
 
 def test_dev_spec_is_one_small_session():

@@ -10,7 +10,7 @@ import pytest
 from slm_lab.experiment import run_data
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import util
-from slm_lab.spec import load_spec, load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import load_spec, load_spec_dict, spec_to_dict
 from test.test_cli import GOOD
 
 

@@ -14,7 +14,7 @@ import pytest
 from slm_lab.experiment import retro, search
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import SpecError
-from slm_lab.spec import load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import load_spec_dict, spec_to_dict
 
 RAY = Path(sys.executable).with_name("ray")
 

@@ -8,7 +8,7 @@ import logging
 import pytest
 
 from slm_lab.lib.error import SpecError
-from slm_lab.spec import load_spec, load_spec_dict
+from slm_lab.spec.validate import load_spec, load_spec_dict
 from slm_lab.spec.legacy import drop_legacy_search
 
 pytestmark = pytest.mark.usefixtures("fake_registries")

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 from slm_lab.spec.loader import read_spec_file
 from slm_lab.spec.template import find_placeholders
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from slm_lab.spec import load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import load_spec_dict, spec_to_dict
 from slm_lab.spec.loader import read_spec_file
 from slm_lab.spec.survey import GENERATIONS, render_page, run_sets, unsupported_runs
 from slm_lab.spec.unsupported import REASONS, UnsupportedSpecError

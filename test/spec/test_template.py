@@ -90,7 +90,7 @@ def test_apply_overrides_sets_typed_values_along_paths():
 
 
 def test_load_spec_with_overrides_in_both_generations():
-    from slm_lab.spec import load_spec
+    from slm_lab.spec.validate import load_spec
 
     sets = {"env.max_frame": "300", "meta.max_session": "1", "agent.algorithm.gamma": "0.9"}
     lab = load_spec("benchmark/reinforce/reinforce_cartpole.json", "reinforce_cartpole", sets)

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from slm_lab.lib.error import SpecError
-from slm_lab.spec import Spec, load_spec, load_spec_dict, spec_to_dict
+from slm_lab.spec.validate import Spec, load_spec, load_spec_dict, spec_to_dict
 from slm_lab.spec.validate import AgentSpec
 
 from test.spec.conftest import FakeAlgorithmSpec, FakeNetSpec

@@ -7,7 +7,7 @@ import numpy as np
 from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
 from slm_lab.lib import util
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 
 def make_agent(spec_dict: dict, seed: int = 0) -> Agent:

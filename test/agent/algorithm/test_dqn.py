@@ -7,7 +7,7 @@ from slm_lab.agent.algorithm import ALGORITHMS, PLANNED_ALGORITHMS
 from slm_lab.env import make_env
 from slm_lab.experiment.control import Session
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 from test.agent.algorithm.test_sarsa import set_linear_q
 
 

@@ -8,7 +8,7 @@ from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
 from slm_lab.experiment.control import Session
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 
 def spec_dict(center_return=False, max_frame=1000, memory="OnPolicyReplay", training_frequency=1, **env):

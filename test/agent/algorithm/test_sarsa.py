@@ -7,7 +7,7 @@ from slm_lab.agent.algorithm import ALGORITHMS, PLANNED_ALGORITHMS
 from slm_lab.env import make_env
 from slm_lab.experiment.control import Session
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 
 def sarsa_spec(max_frame=1000, training_frequency=4, epsilon=0.0, num_envs=1, net=None, **algorithm):
@@ -74,7 +74,7 @@ def test_sarsa_learns_cartpole(tmp_path):
 
 def test_an_exploring_policy_without_its_schedule_is_a_spec_error():
     from slm_lab.lib.error import LabError
-    from slm_lab.spec import load_spec_dict
+    from slm_lab.spec.validate import load_spec_dict
 
     spec = sarsa_spec(action_policy="boltzmann")
     del spec["agent"]["algorithm"]["explore_var_spec"]

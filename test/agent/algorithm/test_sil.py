@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from slm_lab.agent.algorithm.sil import sil_losses
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 from test.agent.algorithm.learning import cartpole_spec, learn
 
 

@@ -17,7 +17,7 @@ import torch
 from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
 from slm_lab.lib import util
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 from slm_lab.spec.loader import read_spec_file
 
 SHARED_SPECS = Path(__file__).parents[3].parent / "shared" / "specs"

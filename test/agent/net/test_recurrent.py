@@ -6,7 +6,7 @@ import torch
 from slm_lab.agent.net import NETS
 from slm_lab.agent.net.recurrent import RecurrentNet
 from slm_lab.lib.error import LabError
-from slm_lab.spec import load_spec
+from slm_lab.spec.validate import load_spec
 
 BOOK_PPO = Path(__file__).resolve().parents[3] / ".." / "shared" / "specs" / "book" / "experimental" / "ppo" / "ppo_cartpole.json"
 

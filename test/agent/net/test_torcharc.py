@@ -4,7 +4,7 @@ import torch
 from slm_lab.agent.net.base import actor_critic_specs
 from slm_lab.agent.net.torcharc import TorchArcNet
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict
 
 ARC = {"modules": {"body": {"Sequential": [{"LazyLinear": {"out_features": 8}}, {"ReLU": None}]},
                    "head": {"LazyLinear": {"out_features": 4}}},
