@@ -54,6 +54,7 @@ sys.path.insert(0, str(REPO))
 
 from slm_lab.experiment import analysis  # noqa: E402  (after the repo is on the path)
 from slm_lab.experiment.random_baseline import get_random_baseline  # noqa: E402
+from slm_lab.experiment.run_data import RunDir  # noqa: E402
 from slm_lab.lib import plot, stats, util  # noqa: E402
 from slm_lab.spec.loader import read_spec_file  # noqa: E402
 
@@ -112,15 +113,17 @@ def _final_return(df: pd.DataFrame) -> float:
 def read_ours(root: str | Path) -> LabRun:
     """Our layout: `{name}_t0_spec.json` holds `{"_run": {..., "seeds"}, name: spec}`; per
     session info/`{name}_t0_sK_session_metrics_scalar.json` and `..._session_df_eval.csv`."""
-    root = Path(root)
-    name, content = _trial_spec(root)
-    prename = f"{name}_t0"
-    metrics = _session_files(root / "info", prename, "session_metrics_scalar.json")
-    dfs = _session_files(root / "info", prename, "session_df_eval.csv")
+    run = RunDir(root)
+    name, content = _trial_spec(run.root)
+    prename = RunDir.prename(name, 0)
+    dfs = run.session_dfs(prename)
+    if not dfs:
+        raise ParityError(f"{run.root}: no session dataframe of {prename} in info/: did the run finish?")
+    metrics = {s: run.session_metrics(f"{prename}_s{s}") for s in dfs}
     rows = [util.read_json(p) for p in metrics.values()]
     scores = {m: np.array([r[m] for r in rows], dtype=float) for m in METRICS}
-    trial = util.read_json(root / f"{prename}_trial_metrics_scalar.json")
-    return LabRun("ours", root, name, content[name], list(metrics), [pd.read_csv(p) for p in dfs.values()],
+    trial = util.read_json(run.trial_metrics(prename, top=True))
+    return LabRun("ours", run.root, name, content[name], list(metrics), [pd.read_csv(p) for p in dfs.values()],
                   scores, {m: float(trial[m]) for m in METRICS}, seeds=content.get("_run", {}).get("seeds"))
 
 

@@ -58,9 +58,10 @@ def shrink(sets: dict, args: argparse.Namespace) -> dict:
 def _summary(run_dir: Path) -> str:
     """The summary lines a train run prints, from its trial metrics."""
     from slm_lab.experiment.analysis import format_summary
+    from slm_lab.experiment.run_data import RunDir
     from slm_lab.lib import util
 
-    metrics = util.read_json(run_dir / f"{DEMO[1]}_t0_trial_metrics_scalar.json")
+    metrics = util.read_json(RunDir(run_dir).trial_metrics(RunDir.prename(DEMO[1], 0), top=True))
     headline, *rest = format_summary(metrics, ("final_return", "total_reward_ma", "strength", "stability",
                                                "consistency"))
     return "\n".join([f"{DEMO[1]} done: {headline}", *(f"  {line}" for line in rest)])
@@ -68,6 +69,8 @@ def _summary(run_dir: Path) -> str:
 
 def gallery(out: Path, work: Path, args: argparse.Namespace) -> dict[str, Path]:
     """Run everything in `work`, copy the graphs into `out`; returns name → copied file."""
+    from slm_lab.experiment.run_data import RunDir
+
     if args.demo_run:  # a finished demo run: its summary is rebuilt by retro
         demo = args.demo_run.resolve()
         lab(work, "retro", str(demo))
@@ -78,11 +81,12 @@ def gallery(out: Path, work: Path, args: argparse.Namespace) -> dict[str, Path]:
     search, _ = run(work, SEARCH, "search", shrink(SEARCH_SETS, args))
     profile = work / "compare_performance_profile.png"
     compare_text = lab(work, "compare", str(demo), str(other), "--out", str(profile))
+    demo_run, search_run = RunDir(demo), RunDir(search)
     graphs = {
-        "demo_trial_graph.png": demo / "graph" / f"{DEMO[1]}_t0_trial_graph_mean_returns.png",
-        "demo_session_graph.png": demo / "graph" / f"{DEMO[1]}_t0_s0_session_graph_eval.png",
-        "search_experiment_graph.png": search / "graph" / f"{SEARCH[1]}_experiment_graph.png",
-        "search_multi_trial_graph.png": search / "graph" / f"{SEARCH[1]}_multi_trial_graph_mean_returns_ma.png",
+        "demo_trial_graph.png": demo_run.trial_graph(RunDir.prename(DEMO[1], 0)),
+        "demo_session_graph.png": demo_run.session_graph(RunDir.prename(DEMO[1], 0, 0), "eval"),
+        "search_experiment_graph.png": search_run.experiment_graph(SEARCH[1]),
+        "search_multi_trial_graph.png": search_run.multi_trial_graph(SEARCH[1]),
         "compare_performance_profile.png": profile,
     }
     out.mkdir(parents=True, exist_ok=True)

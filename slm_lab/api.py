@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from slm_lab.experiment import lab
-from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.run_data import SPEC_SUFFIX, RunDir
 from slm_lab.lib.error import LabError
 from slm_lab.policy import Policy
 from slm_lab.spec.validate import spec_to_dict
@@ -111,7 +111,7 @@ def load(run_or_session: str | Path | Result, checkpoint: str = "best") -> Polic
     from slm_lab.spec.validate import load_spec
 
     (spec_name,) = read_spec_file(spec_path)
-    prename = spec_path.name.removesuffix("_spec.json")
+    prename = spec_path.name.removesuffix(SPEC_SUFFIX)
     agent, env = trained_agent(load_spec(spec_path, spec_name), RunDir(spec_path.parent), prename,
                                num_envs=1, checkpoint_name=checkpoint)
     env.close()
@@ -122,11 +122,11 @@ def _session_spec(path: Path) -> Path:
     """The session spec file that a run folder, a session spec file or a session path names."""
     if path.is_dir():
         split = RunDir.split_name(path.resolve().name)
-        candidates = [path / f"{RunDir.prename(split[0], 0, 0)}_spec.json"] if split else []
+        candidates = [RunDir(path).spec_file(RunDir.prename(split[0], 0, 0))] if split else []
     else:
-        candidates = [path, path.with_name(f"{path.name}_spec.json")]
+        candidates = [path, RunDir(path.parent).spec_file(path.name)]
     for candidate in candidates:
-        if candidate.is_file() and candidate.name.endswith("_spec.json"):
+        if candidate.is_file() and candidate.name.endswith(SPEC_SUFFIX):
             return candidate
     raise LabError(f"load: {path} is neither a run folder nor a session of one (a session spec file "
                    f"like data/RUN/NAME_t0_s0_spec.json)")

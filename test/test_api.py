@@ -108,7 +108,7 @@ def test_export_to_torchscript_acts_as_predict(tmp_path):
     spec.env.normalize_state = True  # the export carries the run's observation statistics
     run_dir, spec_path, agent, env = saved_session(tmp_path, spec)
     env.obs_norm.update(np.random.default_rng(0).normal([0.1, 0.5, -0.1, 1.0], [0.2, 2.0, 0.1, 3.0], (50, 4)))
-    checkpoint.save(run_dir.path("model", "c_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
+    checkpoint.save(run_dir.resume_file("c_t0_s0"), {}, agent, env, with_memory=False)
     policy = slm_lab.load(spec_path)
     path = policy.export(tmp_path / "out" / "p.pt")
     extra = {"policy.json": ""}

@@ -17,7 +17,9 @@ stay comparable; the interval says how far four seeds can be trusted.
 
 Formulas follow the original SLM Lab (kengz/SLM-Lab, slm_lab/experiment/analysis.py).
 Undefined values (a zero denominator, too few checkpoints) are nan, never an exception or inf.
-Graphs live in slm_lab/lib/plot.py and are re-exported here.
+Graphs live in slm_lab/lib/plot.py and are re-exported here. `save_session_analysis` and
+`save_trial_analysis` write a session's and a trial's metrics files and graphs into the run
+folder: a live run (control.py) and retro-analysis (retro.py) both call them.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ import pandas as pd
 
 from slm_lab.agent.metrics import COLUMNS, MA_WINDOW
 from slm_lab.experiment.random_baseline import get_random_baseline
-from slm_lab.lib import stats
+from slm_lab.experiment.run_data import RunDir
+from slm_lab.lib import stats, util
 from slm_lab.lib.plot import GraphInfo, plot_multi_trial, plot_session, plot_trial
 
 __all__ = [
@@ -37,7 +40,7 @@ __all__ = [
     "calc_strength", "calc_efficiency", "calc_stability", "calc_consistency",
     "calc_session_metrics", "calc_trial_metrics", "calc_intervals", "global_agent_df",
     "calc_global_trial_metrics", "metric_notes", "format_summary", "graph_info", "reward_threshold",
-    "session_graph_what",
+    "session_graph_what", "save_session_analysis", "save_trial_analysis",
     "plot_session", "plot_trial", "plot_multi_trial",
 ]
 
@@ -274,3 +277,35 @@ def graph_info(spec, name: str, sessions: int | None = None) -> GraphInfo:
 def session_graph_what(file_kind: str, separate_eval: bool) -> str:
     """The second title line of a session graph of the `file_kind` (train or eval) rows."""
     return f"{file_kind} checkpoints" if separate_eval else "checkpoints (no rigorous_eval: the eval rows are the train rows)"
+
+
+def save_session_analysis(spec, run_dir: RunDir, prename: str, dfs: dict[str, pd.DataFrame]) -> dict:
+    """A session's metrics file (from its eval rows) and a graph of each of its dataframes, by
+    file kind (train, eval: a train dataframe exists only beside a separate eval)."""
+    metrics = calc_session_metrics(dfs["eval"], get_random_baseline(spec.env.name))
+    util.atomic_write_json(run_dir.session_metrics(prename), metrics)
+    info, separate = graph_info(spec, prename), "train" in dfs
+    for kind, df in dfs.items():
+        plot_session(df, run_dir.session_graph(prename, kind), info, session_graph_what(kind, separate))
+    return metrics
+
+
+def save_trial_analysis(spec, run_dir: RunDir, trial: int, session_metrics: dict[int, dict]) -> dict:
+    """A trial's metrics and graph (in info/ and graph/, copied to the top level) from the
+    sessions that finished, by session index, and their eval dataframes on disk."""
+    prename = RunDir.prename(spec.name, trial)
+    dfs = [pd.read_csv(run_dir.session_df(f"{prename}_s{s}", "eval")) for s in session_metrics]
+    info, what = graph_info(spec, prename, sessions=len(session_metrics)), None
+    if spec.meta.distributed:
+        global_df = global_agent_df(dfs)
+        util.atomic_write_csv(global_df, run_dir.global_df(prename))
+        metrics = calc_global_trial_metrics(global_df, dfs, get_random_baseline(spec.env.name))
+        dfs, what = [global_df], f"global agent of {len(session_metrics)} Hogwild workers"
+    else:
+        metrics = calc_trial_metrics(list(session_metrics.values()), dfs)
+    metrics["sessions"] = sorted(session_metrics)
+    util.atomic_write_json(run_dir.trial_metrics(prename), metrics)
+    util.atomic_write_json(run_dir.trial_metrics(prename, top=True), metrics)
+    plot_trial(dfs, run_dir.trial_graph(prename), info, what=what)
+    util.atomic_copy(run_dir.trial_graph(prename), run_dir.trial_graph(prename, top=True))
+    return metrics

@@ -129,7 +129,7 @@ def _wall_time(run_dir: Path, prename: str, sessions: list[int]) -> float | None
     walls = []
     for s in sessions:
         for kind in ("eval", "train"):
-            path = run_dir / "info" / f"{prename}_s{s}_session_df_{kind}.csv"
+            path = RunDir(run_dir).session_df(f"{prename}_s{s}", kind)
             if path.exists():
                 df = pd.read_csv(path, usecols=lambda c: c == "wall_t")
                 if "wall_t" in df and len(df):
@@ -144,8 +144,8 @@ def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
     if name is None:
         return None, "not a run folder"
     spec_name, ts = name
-    spec_path = run_dir / f"{spec_name}_spec.json"
-    metrics_path = run_dir / f"{spec_name}_t0_trial_metrics_scalar.json"
+    files, prename = RunDir(run_dir), RunDir.prename(spec_name, 0)
+    spec_path, metrics_path = files.spec_file(spec_name), files.trial_metrics(prename, top=True)
     if not spec_path.exists():
         return None, "not a run folder"
     try:
@@ -165,8 +165,7 @@ def _read_run(run_dir: Path) -> tuple[BenchmarkRow | None, str]:
     if metrics.get("frame") is None or metrics["frame"] < max_frame:
         return None, "unfinished"
     sessions = metrics.get("sessions") or list(range(int(metrics.get("num_sessions", spec["meta"]["max_session"]))))
-    prename = f"{spec_name}_t0"
-    graph = run_dir / f"{prename}_trial_graph_mean_returns.png"
+    graph = files.trial_graph(prename, top=True)
     return BenchmarkRow(
         spec_file=_spec_file_label(spec.get("spec_file")), spec_name=spec_name,
         algorithm=spec["agent"]["algorithm"]["name"], agent=spec["agent"]["name"], env=spec["env"]["name"],

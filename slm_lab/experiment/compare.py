@@ -45,11 +45,11 @@ def run_scores(root: str | Path, metric: str, trial: int = 0) -> RunScores:
         raise LabError(f"{root} is not a run folder (no info/ in it)")
     spec_name = retro.find_spec_name(run_dir)
     prename = RunDir.prename(spec_name, trial)
-    spec_path = run_dir.path("", f"{prename}_spec.json")
+    spec_path = run_dir.spec_file(prename)
     if not spec_path.exists():
         raise LabError(f"{root} has no trial {trial} ({spec_path.name} is missing)")
     spec = util.read_json(spec_path)[spec_name]
-    paths = sorted(run_dir.root.joinpath("info").glob(f"{prename}_s*_session_metrics_scalar.json"))
+    paths = run_dir.session_metrics_files(prename)
     scores = np.array([util.read_json(p)[metric] for p in paths], dtype=float)
     if not np.isfinite(scores).any():
         raise LabError(f"{root}: no session of {prename} has a finite {metric} "

@@ -20,9 +20,8 @@ from slm_lab.env import make_env
 from slm_lab.experiment import analysis, checkpoint
 from slm_lab.experiment.evaluate import RigorousEval
 from slm_lab.experiment.progress import ProgressLine
-from slm_lab.experiment.random_baseline import get_random_baseline
 from slm_lab.experiment.run_data import RunDir
-from slm_lab.lib import logger, plot, util
+from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
 from slm_lab.lib.signals import StopRequest
 from slm_lab.spec.validate import Spec, load_spec_dict, spec_to_dict
@@ -55,10 +54,10 @@ class Session:
         self.best_ma = -np.inf
         self.saved_frame = -1  # the frame of the last eval checkpoint
         self.rigorous_eval = RigorousEval(spec, seed, self.env) if meta.rigorous_eval else None
-        self.resume_path = run_dir.path("model", f"{self.prename}_resume.pt")
+        self.resume_path = run_dir.resume_file(self.prename)
         if resume:
             self._resume()
-        self.tb = util.TensorBoardLogger(str(run_dir.path("log", self.prename)))
+        self.tb = util.TensorBoardLogger(str(run_dir.tensorboard_dir(self.prename)))
         self.progress = ProgressLine(self.prename, self.env.max_frame, active=None if progress else False)
 
     def run(self) -> dict:
@@ -113,11 +112,10 @@ class Session:
             self.agent.metrics.add_row("eval", total_reward=self.rigorous_eval(self.agent))
         rows = self.agent.metrics.rows["eval"]
         self._save_dfs()
-        prepath = str(self.run_dir.path("model", self.prename))
-        self.agent.save(prepath)
+        self.agent.save(str(self.run_dir.model_prepath(self.prename)))
         if rows and rows[-1]["total_reward_ma"] > self.best_ma:
             self.best_ma = rows[-1]["total_reward_ma"]
-            self.agent.save(f"{prepath}_ckpt-best")
+            self.agent.save(str(self.run_dir.model_prepath(self.prename, best=True)))
         self._save_resume()
         self.saved_frame = self.env.clock.frame
         if self.rigorous_eval and self.on_eval is not None:
@@ -130,7 +128,7 @@ class Session:
     def _save_dfs(self) -> None:
         for kind, file in self._df_files().items():
             df = self.agent.metrics.df(kind)
-            util.atomic_write_csv(df, self.run_dir.path("info", f"{self.prename}_session_df_{file}.csv"))
+            util.atomic_write_csv(df, self.run_dir.session_df(self.prename, file))
 
     def _save_resume(self) -> None:
         session_state = {"best_ma": float(self.best_ma), "frame": self.env.clock.frame}
@@ -144,7 +142,7 @@ class Session:
         self.best_ma = session_state["best_ma"]
         frame = self.saved_frame = session_state["frame"]
         for kind, file in self._df_files().items():
-            path = self.run_dir.path("info", f"{self.prename}_session_df_{file}.csv")
+            path = self.run_dir.session_df(self.prename, file)
             df = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=analysis.COLUMNS)
             self.agent.metrics.load_df(kind, df[df["frame"] <= frame])
         log.info(f"{self.prename} resumes at frame {frame} from {self.resume_path}")
@@ -158,13 +156,8 @@ class Session:
 
     def _finish(self) -> dict:
         self._save_dfs()
-        eval_df = self.agent.metrics.df("eval")
-        metrics = analysis.calc_session_metrics(eval_df, get_random_baseline(self.env.name))
-        util.atomic_write_json(self.run_dir.path("info", f"{self.prename}_session_metrics_scalar.json"), metrics)
-        info, separate = analysis.graph_info(self.spec, self.prename), self.agent.metrics.separate_eval
-        for kind, file in self._df_files().items():
-            plot.plot_session(self.agent.metrics.df(kind), self.run_dir.path("graph", f"{self.prename}_session_graph_"
-                              f"{file}.png"), info, analysis.session_graph_what(file, separate))
+        dfs = {file: self.agent.metrics.df(kind) for kind, file in self._df_files().items()}
+        metrics = analysis.save_session_analysis(self.spec, self.run_dir, self.prename, dfs)
         if not self.env.clock.opt_step and self.agent.algorithm.nets:
             log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update (no first "
                         f"batch): its metrics are an untrained agent's; raise env.max_frame or lower what the "
@@ -208,7 +201,7 @@ def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int,
     run_dir = RunDir(root)
     prename = RunDir.prename(spec.name, trial, session)
     run_dir.write_spec(spec.name, spec_dict, prename, seed=seed, trial=trial, session=session)
-    handler = logger.add_file_handler(str(run_dir.path("log", f"{prename}.log")))
+    handler = logger.add_file_handler(str(run_dir.log_file(prename)))
     try:
         return Session(spec, run_dir, trial, session, seed, resume=resume, progress=session == 0,
                        on_eval=on_eval, global_nets=global_nets).run()
@@ -266,7 +259,7 @@ class Trial:
             raise first if isinstance(first, LabError) else LabError(
                 f"{self.prename}: every session crashed, first with {first.__class__.__name__}: "
                 f"{first}; see {self.run_dir.root / 'log'}")
-        return self._analyse(done)
+        return analysis.save_trial_analysis(self.spec, self.run_dir, self.trial, done)
 
     def _run_sessions(self, spec_dict: dict, seeds: list[int]) -> dict[int, dict | Exception]:
         args = [(spec_dict, str(self.run_dir.root), self.trial, s, seed, self.resume)
@@ -308,37 +301,16 @@ class Trial:
         try:
             agent = Agent(spec, env)
             if self.resume:
-                path = self.run_dir.path("model", f"{RunDir.prename(spec.name, self.trial, 0)}_resume.pt")
+                path = self.run_dir.resume_file(RunDir.prename(spec.name, self.trial, 0))
                 agent.algorithm.load_state_dict(checkpoint.load(path)["algorithm"])
             return GlobalNets.from_algorithm(agent.algorithm, spec.meta.distributed)
         finally:
             env.close()
 
-    def _analyse(self, session_metrics: dict[int, dict]) -> dict:
-        dfs = [pd.read_csv(self.run_dir.path("info", f"{self.prename}_s{s}_session_df_eval.csv"))
-               for s in session_metrics]
-        info, what = analysis.graph_info(self.spec, self.prename, sessions=len(session_metrics)), None
-        if self.spec.meta.distributed:
-            global_df = analysis.global_agent_df(dfs)
-            util.atomic_write_csv(global_df, self.run_dir.path("info", f"{self.prename}_global_df_eval.csv"))
-            metrics = analysis.calc_global_trial_metrics(
-                global_df, dfs, get_random_baseline(self.spec.env.name))
-            dfs, what = [global_df], f"global agent of {len(session_metrics)} Hogwild workers"
-        else:
-            metrics = analysis.calc_trial_metrics(list(session_metrics.values()), dfs)
-        metrics["sessions"] = sorted(session_metrics)
-        name = f"{self.prename}_trial_metrics_scalar.json"
-        util.atomic_write_json(self.run_dir.path("info", name), metrics)
-        util.atomic_write_json(self.run_dir.path("", name), metrics)
-        graph = f"{self.prename}_trial_graph_mean_returns.png"
-        plot.plot_trial(dfs, self.run_dir.path("graph", graph), info, what=what)
-        util.atomic_copy(self.run_dir.path("graph", graph), self.run_dir.path("", graph))
-        return metrics
-
 
 def recorded_seeds(run_dir: RunDir, prename: str, max_session: int) -> list[int]:
     """The session seeds a trial recorded in its spec file, one per session `max_session` asks for."""
-    path = run_dir.path("", f"{prename}_spec.json")
+    path = run_dir.spec_file(prename)
     if not path.exists():
         raise LabError(f"cannot resume: {path} is missing, so {run_dir.root} is not a run folder")
     seeds = util.read_json(path)["_run"]["seeds"]

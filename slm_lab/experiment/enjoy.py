@@ -14,27 +14,27 @@ from slm_lab.env import Env, make_env
 from slm_lab.experiment import checkpoint
 from slm_lab.experiment.evaluate import EVAL_SEED_OFFSET, run_episodes
 from slm_lab.experiment.random_baseline import get_random_baseline
-from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.run_data import SPEC_SUFFIX, RunDir
 from slm_lab.lib import util
 from slm_lab.lib.error import LabError
 from slm_lab.spec.validate import Spec
 
 
-CHECKPOINTS = {"best": "_ckpt-best", "last": ""}  # model files: the best eval checkpoint's, the last one's
+CHECKPOINTS = {"best": True, "last": False}  # model files: the best eval checkpoint's, the last one's
 
 
 def session_spec_path(mode: str, spec_file: str) -> Path:
     """`enjoy@X`: X is a session spec file, or a prename like `name_t0_s0` beside SPEC_FILE."""
     target = mode.partition("@")[2]
-    for path in (Path(target), Path(spec_file).parent / f"{target}_spec.json"):
+    for path in (Path(target), Path(spec_file).parent / f"{target}{SPEC_SUFFIX}"):
         if path.is_file():
             return path
-    raise LabError(f"{mode}: no session spec file {target} (nor {target}_spec.json beside {spec_file})")
+    raise LabError(f"{mode}: no session spec file {target} (nor {target}{SPEC_SUFFIX} beside {spec_file})")
 
 
 def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool, stochastic: bool = False) -> list[float]:
     """Play `episodes` episodes, print their returns, and with `record` write an MP4."""
-    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
+    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix(SPEC_SUFFIX)
     agent, env = trained_agent(spec, run_dir, prename, num_envs=1, render=record)
     actor, how = _actor(agent, stochastic)
     print(f"{prename}: playing the best checkpoint {how}")
@@ -43,7 +43,7 @@ def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool, stochastic: 
         print(f"{prename} episode {i}: return {ret:.2f}")
     print(f"{prename}: mean return {np.mean(returns):.2f} over {episodes} episodes")
     if record:
-        video = run_dir.path("", f"{prename}_enjoy.mp4")
+        video = run_dir.enjoy_video(prename)
         _write_video(frames, video, env.u_env.metadata.get("render_fps", 30))
         print(f"video: {video}")
     env.close()
@@ -52,7 +52,7 @@ def enjoy(spec: Spec, spec_path: Path, episodes: int, record: bool, stochastic: 
 
 def evaluate(spec: Spec, spec_path: Path, episodes: int, stochastic: bool = False) -> dict:
     """Score the best checkpoint over `episodes` fresh episodes into info/{prename}_eval_metrics.json."""
-    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix("_spec.json")
+    run_dir, prename = RunDir(spec_path.parent), spec_path.name.removesuffix(SPEC_SUFFIX)
     agent, env = trained_agent(spec, run_dir, prename, num_envs=spec.env.num_envs, render=False)
     actor, how = _actor(agent, stochastic)
     returns = np.array(run_episodes(actor, env, episodes)[0])
@@ -61,7 +61,7 @@ def evaluate(spec: Spec, spec_path: Path, episodes: int, stochastic: bool = Fals
                "mean_return": returns.mean(), "std_return": returns.std(),
                "min_return": returns.min(), "max_return": returns.max(),
                "strength": returns.mean() - get_random_baseline(env.name)}
-    path = run_dir.path("info", f"{prename}_eval_metrics.json")
+    path = run_dir.eval_metrics(prename)
     util.atomic_write_json(path, metrics)
     print(f"{prename}: mean return {metrics['mean_return']:.2f} ± {metrics['std_return']:.2f} over "
           f"{episodes} episodes, played {how} → {path}")
@@ -89,14 +89,14 @@ def trained_agent(spec: Spec, run_dir: RunDir, prename: str, num_envs: int, rend
     env = make_env(spec.env, seed=EVAL_SEED_OFFSET, render_mode="rgb_array" if render else None,
                    training=False)
     agent = Agent(spec, env)
-    prepath = str(run_dir.path("model", f"{prename}{CHECKPOINTS[checkpoint_name]}"))
+    prepath = str(run_dir.model_prepath(prename, best=CHECKPOINTS[checkpoint_name]))
     try:
         agent.load(prepath)
     except FileNotFoundError as err:
         raise LabError(f"no checkpoint to play: {err.filename} does not exist") from err
     except Exception as err:  # noqa: BLE001 - any unreadable checkpoint means the same to the user
         raise LabError(f"checkpoint {prepath}_*.pt is corrupt or does not fit the spec ({err})") from err
-    resume_path = run_dir.path("model", f"{prename}_resume.pt")
+    resume_path = run_dir.resume_file(prename)
     resume = checkpoint.load(resume_path) if resume_path.exists() else None
     if env.obs_norm is not None and resume is not None:  # the statistics the policy was trained on
         env.obs_norm.load_state_dict(resume["env"]["obs_norm"])

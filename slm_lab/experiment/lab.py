@@ -100,7 +100,7 @@ def _resume(run_dir: RunDir, spec_name: str, sets: dict | None, spec_file: str |
     frames = resume.session_frames(run_dir, spec)
     budget = resume.session_max_frame(spec)
     if min(frames) >= budget:
-        metrics_path = run_dir.path("", f"{RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json")
+        metrics_path = run_dir.trial_metrics(RunDir.prename(spec.name, 0), top=True)
         print(f"\n{spec.name}: nothing left to train: every session reached its {budget} frames "
               f"(checkpoints at {frames}); to train on, resume with a larger max_frame, e.g. "
               f"--set env.max_frame={2 * spec.env.max_frame}\n  run folder: {run_dir.root}")
@@ -118,7 +118,7 @@ def _play(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | 
     kind, _, target = mode.partition("@")
     if target == "latest" or Path(target).is_dir():
         run_dir = resume.find_run_dir(spec_name, target, data_dir, mode=kind)
-        spec_path = run_dir.path("", f"{RunDir.prename(spec_name, 0, 0)}_spec.json")
+        spec_path = run_dir.spec_file(RunDir.prename(spec_name, 0, 0))
     elif isinstance(spec_file, dict):
         raise LabError(f"{mode}: a spec built in code has no session beside it; name a run folder or 'latest'")
     else:
@@ -130,7 +130,7 @@ def _play(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | 
 
 
 def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bool = False) -> dict:
-    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    handler = logger.add_file_handler(str(run_dir.log_file(spec.name)))
     start = time.perf_counter()
     try:  # removed after the run, so that a later run in this process does not log into this one
         if not resume:
@@ -147,7 +147,7 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
 def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | None):
     from slm_lab.experiment.search import Experiment
 
-    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    handler = logger.add_file_handler(str(run_dir.log_file(spec.name)))
     start = time.perf_counter()
     try:
         run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
@@ -159,7 +159,7 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     cols = ["trial", *df.columns[1:df.columns.get_loc("status")], "status", "strength", "total_reward_ma"]
     print(f"\n{spec.name} search done in {format_wall(time.perf_counter() - start)}, strongest first:\n"
           f"{df[cols].to_string(index=False)}\n"
-          f"  experiment dataframe: {run_dir.path('info', spec.name + '_experiment_df.csv')}\n"
+          f"  experiment dataframe: {run_dir.experiment_df(spec.name)}\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")
     return df
 
@@ -241,5 +241,5 @@ def _report(spec: Spec, run_dir: RunDir, metrics: dict, wall: float) -> None:
     headline, *details = format_summary(
         metrics, ("final_return", "total_reward_ma", "strength", "stability", "consistency"))
     print(f"\n{spec.name} done in {format_wall(wall)}: {headline}\n" + "".join(f"  {line}\n" for line in details) +
-          f"  metrics: {run_dir.root / RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json\n"
+          f"  metrics: {run_dir.trial_metrics(RunDir.prename(spec.name, 0), top=True)}\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")

@@ -35,18 +35,19 @@ def find_run_dir(spec_name: str, target: str, data_dir: Path, mode: str = "train
     path = Path(target)
     if not path.is_dir():
         raise LabError(f"{mode}@{target}: no such run folder")
-    if not (path / f"{spec_name}_spec.json").is_file():
+    run_dir = RunDir(path)
+    if not run_dir.spec_file(spec_name).is_file():
         split = RunDir.split_name(path.resolve().name)
-        owner = split[0] if split and (path / f"{split[0]}_spec.json").is_file() else None
+        owner = split[0] if split and run_dir.spec_file(split[0]).is_file() else None
         what = f"a run folder of '{owner}'" if owner else "not a run folder"
         raise LabError(f"{mode}@{target}: {path} is {what}: it has no {spec_name}_spec.json, the file a run "
                        f"of '{spec_name}' writes first")
-    return RunDir(path)
+    return run_dir
 
 
 def recorded(run_dir: RunDir, spec_name: str) -> tuple[Path, dict]:
     """(path, contents) of the run's `{spec_name}_spec.json`."""
-    path = run_dir.path("", f"{spec_name}_spec.json")
+    path = run_dir.spec_file(spec_name)
     return path, util.read_json(path)
 
 
@@ -78,7 +79,7 @@ def session_frames(run_dir: RunDir, spec: Spec) -> list[int]:
     the spec asks for, each with a readable checkpoint."""
     prename = RunDir.prename(spec.name, 0)
     seeds = recorded_seeds(run_dir, prename, spec.meta.max_session)
-    paths = [run_dir.path("model", f"{prename}_s{s}_resume.pt") for s in range(len(seeds))]
+    paths = [run_dir.resume_file(f"{prename}_s{s}") for s in range(len(seeds))]
     return [int(checkpoint.load(p, mmap=True)["session"]["frame"]) for p in paths]
 
 

@@ -7,7 +7,6 @@ so a finished or interrupted run folder's metrics and graphs can be regenerated 
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -16,9 +15,7 @@ import numpy as np
 import pandas as pd
 
 from slm_lab.experiment import analysis
-from slm_lab.experiment.control import Trial
-from slm_lab.experiment.random_baseline import get_random_baseline
-from slm_lab.experiment.run_data import RunDir
+from slm_lab.experiment.run_data import SPEC_SUFFIX, RunDir
 from slm_lab.lib import logger, plot, plot_search, util
 from slm_lab.lib.error import LabError, did_you_mean
 from slm_lab.lib.plot import GraphInfo
@@ -32,34 +29,23 @@ EXPERIMENT_METRICS = ["strength", "max_strength", "final_return", "total_reward_
 
 def find_spec_name(run_dir: RunDir) -> str:
     """The spec name of a run folder, from its top-level `{spec_name}_spec.json`."""
-    for path in sorted(run_dir.root.glob("*_spec.json")):
+    for path in sorted(run_dir.root.glob(f"*{SPEC_SUFFIX}")):
         # trial and session spec files hold the same spec name, so they fail the filename check
         names = [k for k in util.read_json(path) if not k.startswith("_")]
-        if len(names) == 1 and path.name == f"{names[0]}_spec.json":
+        if len(names) == 1 and path == run_dir.spec_file(names[0]):
             return names[0]
     raise LabError(f"{run_dir.root} is not a run folder: no {{spec_name}}_spec.json in it")
 
 
-def trial_indices(run_dir: RunDir, spec_name: str) -> list[int]:
-    pattern = re.compile(rf"{re.escape(spec_name)}_t(\d+)_spec\.json")
-    return sorted(int(m.group(1)) for p in run_dir.root.iterdir() if (m := pattern.fullmatch(p.name)))
-
-
-def _session_eval_paths(run_dir: RunDir, prename: str) -> dict[int, Path]:
-    pattern = re.compile(rf"{re.escape(prename)}_s(\d+)_session_df_eval\.csv")
-    return {int(m.group(1)): p for p in sorted(run_dir.root.joinpath("info").iterdir())
-            if (m := pattern.fullmatch(p.name))}
-
-
 def _trial_spec(run_dir: RunDir, spec_name: str, trial: int) -> tuple[dict, dict]:
     """(the trial's spec dict, its `_run` record) from `{prename}_spec.json`."""
-    saved = util.read_json(run_dir.path("", f"{RunDir.prename(spec_name, trial)}_spec.json"))
+    saved = util.read_json(run_dir.spec_file(RunDir.prename(spec_name, trial)))
     return saved[spec_name], saved.get("_run", {})
 
 
 def session_dfs(run_dir: RunDir, prename: str) -> dict[int, pd.DataFrame]:
     """The eval dataframes a trial's sessions wrote, by session (empty files left out)."""
-    return {s: pd.read_csv(p) for s, p in _session_eval_paths(run_dir, prename).items() if p.stat().st_size}
+    return {s: pd.read_csv(p) for s, p in run_dir.session_dfs(prename).items() if p.stat().st_size}
 
 
 def analyse_trial(run_dir: RunDir, spec_name: str, trial: int) -> dict | None:
@@ -69,21 +55,13 @@ def analyse_trial(run_dir: RunDir, spec_name: str, trial: int) -> dict | None:
     dfs = session_dfs(run_dir, prename)
     if not dfs:
         return None
-    random_return = get_random_baseline(spec.env.name)
     session_metrics = {}
     for s, eval_df in dfs.items():
         session = f"{prename}_s{s}"
-        metrics = analysis.calc_session_metrics(eval_df, random_return)
-        util.atomic_write_json(run_dir.path("info", f"{session}_session_metrics_scalar.json"), metrics)
-        separate = run_dir.path("info", f"{session}_session_df_train.csv").exists()
-        info = analysis.graph_info(spec, session)
-        for kind in ("train", "eval"):
-            df_path = run_dir.path("info", f"{session}_session_df_{kind}.csv")
-            if df_path.exists():
-                plot.plot_session(pd.read_csv(df_path), run_dir.path("graph", f"{session}_session_graph_{kind}.png"),
-                                  info, analysis.session_graph_what(kind, separate))
-        session_metrics[s] = metrics
-    return Trial(spec, run_dir, trial=trial)._analyse(session_metrics)
+        train = run_dir.session_df(session, "train")
+        files = {"train": pd.read_csv(train)} if train.exists() else {}
+        session_metrics[s] = analysis.save_session_analysis(spec, run_dir, session, {**files, "eval": eval_df})
+    return analysis.save_trial_analysis(spec, run_dir, trial, session_metrics)
 
 
 def missing_data(run_dir: RunDir, spec_name: str, trial: int, record: dict | None) -> list[str]:
@@ -101,8 +79,7 @@ def missing_data(run_dir: RunDir, spec_name: str, trial: int, record: dict | Non
         max_frame //= num_sessions  # each Hogwild worker runs its share
     missing = [f"{prename}_s{s}: no session dataframe in info/" for s in range(num_sessions) if s not in dfs]
     if record is None or record["status"] == "done":
-        resume = f" (resume with train@{run_dir.root})" if any(run_dir.root.joinpath("model").glob(
-            f"{prename}_s*_resume.pt")) else ""
+        resume = f" (resume with train@{run_dir.root})" if run_dir.resume_files(prename) else ""
         missing += [f"{prename}_s{s}: data stops at frame {int(df['frame'].iloc[-1])} of {max_frame}{resume}"
                     for s, df in dfs.items() if len(df) and df["frame"].iloc[-1] < max_frame]
     return missing
@@ -119,16 +96,14 @@ def trial_mean_curve(run_dir: RunDir, prename: str, col: str = "total_reward_ma"
 
 
 def _records(run_dir: RunDir, spec_name: str) -> list[dict]:
-    pattern = f"{spec_name}_t*_search_trial.json"
-    return sorted((util.read_json(p) for p in run_dir.root.joinpath("info").glob(pattern)),
-                  key=lambda r: r["trial"])
+    return sorted((util.read_json(p) for p in run_dir.search_trials(spec_name)), key=lambda r: r["trial"])
 
 
 def _trial_metrics(run_dir: RunDir, spec_name: str, record: dict) -> dict:
     """A trial's metrics; a trial stopped early (ASHA) is analysed from the data it has."""
     t = record["trial"]
-    path = run_dir.path("info", f"{RunDir.prename(spec_name, t)}_trial_metrics_scalar.json")
-    if record["status"] != "done" and run_dir.path("", f"{RunDir.prename(spec_name, t)}_spec.json").exists():
+    path = run_dir.trial_metrics(RunDir.prename(spec_name, t))
+    if record["status"] != "done" and run_dir.spec_file(RunDir.prename(spec_name, t)).exists():
         return analyse_trial(run_dir, spec_name, t) or {}
     return util.read_json(path) if path.exists() else {}
 
@@ -139,8 +114,7 @@ def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     for record in _records(run_dir, spec_name):
         if record["status"] == "running":  # the search is over: Tune stopped it before the end
             record["status"] = "stopped"
-            util.atomic_write_json(run_dir.path("info", f"{RunDir.prename(spec_name, record['trial'])}"
-                                                "_search_trial.json"), record)
+            util.atomic_write_json(run_dir.search_trial(RunDir.prename(spec_name, record["trial"])), record)
         metrics = _trial_metrics(run_dir, spec_name, record)
         values = {k: json.dumps(v) if isinstance(v, (list, dict)) else v for k, v in record["values"].items()}
         rows.append({"trial": record["trial"], **values, "status": record["status"], "error": record["error"],
@@ -155,12 +129,12 @@ def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
 def _run_spec(run_dir: RunDir, spec_name: str) -> dict:
     """The run's spec dict: the top-level spec file's, else (a search started without the lab's
     search mode, which writes it) the first trial's, which keeps the search section."""
-    path = run_dir.path("", f"{spec_name}_spec.json")
+    path = run_dir.spec_file(spec_name)
     if not path.exists():
-        trials = trial_indices(run_dir, spec_name)
+        trials = run_dir.trial_indices(spec_name)
         if not trials:
-            raise LabError(f"{run_dir.root}: no {spec_name}_spec.json and no trial spec file")
-        path = run_dir.path("", f"{RunDir.prename(spec_name, trials[0])}_spec.json")
+            raise LabError(f"{run_dir.root}: no {path.name} and no trial spec file")
+        path = run_dir.spec_file(RunDir.prename(spec_name, trials[0]))
     return util.read_json(path)[spec_name]
 
 
@@ -188,19 +162,18 @@ def analyse_experiment(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     """The experiment dataframe (CSV in info/), the experiment and multi-trial graphs; the
     `KEEP_MODELS` strongest trials keep their models, the others' model files are removed."""
     df = experiment_df(run_dir, spec_name)
-    util.atomic_write_csv(df, run_dir.path("info", f"{spec_name}_experiment_df.csv"))
+    util.atomic_write_csv(df, run_dir.experiment_df(spec_name))
     variables = list(df.columns[1:df.columns.get_loc("status")])  # between trial and status
     spec_dict = _run_spec(run_dir, spec_name)
     info = analysis.graph_info(load_spec_dict(spec_dict), spec_name)
     measured = df[df["strength"].notna()]
-    graph = f"{spec_name}_experiment_graph.png"
     plot_search.plot_experiment(measured, _search_kinds(spec_dict, variables), EXPERIMENT_METRICS,
-                                run_dir.path("graph", graph),
+                                run_dir.experiment_graph(spec_name),
                                 info.title(f"search, {len(measured)} of {len(df)} trials with results"))
-    util.atomic_copy(run_dir.path("graph", graph), run_dir.path("", graph))
+    util.atomic_copy(run_dir.experiment_graph(spec_name), run_dir.experiment_graph(spec_name, top=True))
     curves = {f"t{row['trial']}: {values_label(row[variables].to_dict())}": c for _, row in df.iterrows()
               if (c := trial_mean_curve(run_dir, RunDir.prename(spec_name, row["trial"]))) is not None}
-    plot.plot_multi_trial(curves, run_dir.path("graph", f"{spec_name}_multi_trial_graph_mean_returns_ma.png"),
+    plot.plot_multi_trial(curves, run_dir.multi_trial_graph(spec_name),
                           info.title("each trial's total_reward_ma, mean ± std over sessions"),
                           references=info, ylabel="total_reward_ma (last 100)")
     _prune_models(run_dir, spec_name, df)
@@ -212,7 +185,7 @@ def analyse_experiment(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
 
 def _prune_models(run_dir: RunDir, spec_name: str, df: pd.DataFrame) -> None:
     for t in df["trial"].iloc[KEEP_MODELS:]:
-        for path in run_dir.root.joinpath("model").glob(f"{RunDir.prename(spec_name, t)}_*"):
+        for path in run_dir.model_files(RunDir.prename(spec_name, t)):
             path.unlink()
 
 
@@ -230,7 +203,7 @@ def retro_analyse(root: str | Path) -> dict:
     if not run_dir.root.joinpath("info").is_dir():
         raise LabError(f"{root} is not a run folder (no info/ in it)")
     spec_name = find_spec_name(run_dir)
-    trials = {t: analyse_trial(run_dir, spec_name, t) for t in trial_indices(run_dir, spec_name)}
+    trials = {t: analyse_trial(run_dir, spec_name, t) for t in run_dir.trial_indices(spec_name)}
     summary = {"spec_name": spec_name, "trials": {t: m for t, m in trials.items() if m is not None}}
     records = {r["trial"]: r for r in _records(run_dir, spec_name)}
     if records:
@@ -252,7 +225,7 @@ def _run_curves(root: str | Path, metric: str, band: str) -> dict[str, tuple[pd.
     spec_name = find_spec_name(run_dir)
     records = {r["trial"]: r for r in _records(run_dir, spec_name)}
     curves = {}
-    for t in trial_indices(run_dir, spec_name):
+    for t in run_dir.trial_indices(spec_name):
         curve = trial_mean_curve(run_dir, RunDir.prename(spec_name, t), metric, band)
         if curve is not None:
             label = f"{spec_name} t{t}: {values_label(records[t]['values'])}" if t in records else spec_name

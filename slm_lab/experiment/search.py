@@ -90,7 +90,7 @@ def apply_values(spec_dict: dict, values: dict[str, Any]) -> dict:
 
 def trial_record_path(run_dir: RunDir, spec_name: str, trial: int) -> Path:
     """info/{spec_name}_t{T}_search_trial.json: the trial's searched values, status and error."""
-    return run_dir.path("info", f"{RunDir.prename(spec_name, trial)}_search_trial.json")
+    return run_dir.search_trial(RunDir.prename(spec_name, trial))
 
 
 def _init_ray(address: str | None) -> bool:
@@ -222,7 +222,7 @@ class Experiment:
                 tune_config=tune.TuneConfig(metric=METRIC, mode=MODE, num_samples=self.spec.meta.max_trial,
                                             scheduler=scheduler, search_alg=searcher),
                 run_config=tune.RunConfig(name=self.spec.name, verbose=0,
-                                          storage_path=str(self.run_dir.path("log", "tune").resolve())))
+                                          storage_path=str(self.run_dir.tune_dir().resolve())))
             tuner.fit()  # a trial's error is kept in its result; the others go on
         finally:
             if started:

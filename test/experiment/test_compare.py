@@ -16,7 +16,7 @@ def run_with_strengths(tmp_path, name, strengths, env="CartPole-v1") -> RunDir:
     run_dir.write_spec(name, spec, name, mode="train")
     run_dir.write_spec(name, spec, RunDir.prename(name, 0), seeds=list(range(len(strengths))), trial=0)
     for s, x in enumerate(strengths):
-        util.atomic_write_json(run_dir.path("info", f"{name}_t0_s{s}_session_metrics_scalar.json"),
+        util.atomic_write_json(run_dir.session_metrics(f"{name}_t0_s{s}"),
                                {"strength": x, "final_return": 2 * x})
     return run_dir
 

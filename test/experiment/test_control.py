@@ -25,11 +25,11 @@ def test_a_crashing_session_is_reported_and_the_others_kept(tmp_path, caplog):
     metrics = Trial(spec(2, seed=1000), run_dir).run()  # s1 has seed 1001: it crashes
     assert metrics["sessions"] == [0]
     assert metrics["frame"] == 200
-    df = pd.read_csv(run_dir.path("info", "c_t0_s0_session_df_eval.csv"))
+    df = pd.read_csv(run_dir.session_df("c_t0_s0", "eval"))
     assert df["frame"].tolist() == [50, 100, 150, 200]
     assert (df["total_reward"] >= 0).all()
-    assert "crash on purpose" in run_dir.path("log", "c_t0_s1.log").read_text()
-    assert json.loads(run_dir.path("", "c_t0_trial_metrics_scalar.json").read_text())["num_sessions"] == 1
+    assert "crash on purpose" in run_dir.log_file("c_t0_s1").read_text()
+    assert json.loads(run_dir.trial_metrics("c_t0", top=True).read_text())["num_sessions"] == 1
 
 
 def test_a_trial_whose_sessions_all_crash_is_an_error(tmp_path):
@@ -40,9 +40,9 @@ def test_a_trial_whose_sessions_all_crash_is_an_error(tmp_path):
 def test_session_seeds_are_recorded(tmp_path):
     run_dir = RunDir.create("c", tmp_path)
     Trial(spec(1, seed=4), run_dir).run()
-    record = json.loads(run_dir.path("", "c_t0_s0_spec.json").read_text())["_run"]
+    record = json.loads(run_dir.spec_file("c_t0_s0").read_text())["_run"]
     assert record["seed"] == 4 and record["session"] == 0
-    assert json.loads(run_dir.path("", "c_t0_spec.json").read_text())["_run"]["seeds"] == [4]
+    assert json.loads(run_dir.spec_file("c_t0").read_text())["_run"]["seeds"] == [4]
 
 
 def test_a_session_flushes_subnormal_floats_to_zero(tmp_path):
@@ -75,11 +75,11 @@ def test_a_hogwild_trial_trains_one_global_agent_on_a_split_frame_budget(tmp_pat
     metrics = Trial(hogwild_spec(distributed), run_dir).run()
     assert not mp.active_children()  # every worker process has exited
     for s in (0, 1):  # each worker ran half of max_frame
-        assert pd.read_csv(run_dir.path("info", f"h_t0_s{s}_session_df_eval.csv"))["frame"].iloc[-1] == 400
-    global_df = pd.read_csv(run_dir.path("info", "h_t0_global_df_eval.csv"))
+        assert pd.read_csv(run_dir.session_df(f"h_t0_s{s}", "eval"))["frame"].iloc[-1] == 400
+    global_df = pd.read_csv(run_dir.global_df("h_t0"))
     assert global_df["frame"].iloc[-1] == 800 and global_df["opt_step"].iloc[-1] > 0
     assert metrics["frame"] == 800 and metrics["num_sessions"] == 2
-    assert run_dir.path("", "h_t0_trial_graph_mean_returns.png").exists()
+    assert run_dir.trial_graph("h_t0", top=True).exists()
 
 
 def test_without_rigorous_eval_the_metrics_come_from_the_log_rows(tmp_path):

@@ -36,13 +36,13 @@ def saved_session(tmp_path, spec, always=None, bias=None):
         with torch.no_grad():
             head.weight.zero_()
             head.bias.copy_(torch.tensor(bias))
-    agent.save(str(run_dir.path("model", f"{prename}_ckpt-best")))
+    agent.save(str(run_dir.model_prepath(prename, best=True)))
     return run_dir, spec_path, agent, env
 
 
 def test_session_spec_path_from_a_prename_or_a_file(tmp_path):
     run_dir, spec_path, _, _ = saved_session(tmp_path, crash_spec(1, seed=0))
-    trial_spec = str(run_dir.path("", "c_t0_spec.json"))
+    trial_spec = str(run_dir.spec_file("c_t0"))
     assert enjoy.session_spec_path("enjoy@c_t0_s0", trial_spec) == spec_path  # beside SPEC_FILE
     assert enjoy.session_spec_path(f"eval@{spec_path}", "elsewhere/x.json") == spec_path  # a file
     with pytest.raises(LabError, match=r"enjoy@c_t0_s9: no session spec file c_t0_s9 \(nor c_t0_s9_spec.json "
@@ -70,7 +70,7 @@ def test_evaluate_writes_the_eval_metrics(tmp_path):
     assert metrics == pytest.approx({"episodes": 4, "greedy": True, "mean_return": 0.0, "std_return": 0.0, "min_return": 0.0,
                                      "max_return": 0.0, "strength": -get_random_baseline(spec.env.name)})
     assert metrics["strength"] < 0  # action 0 scores less than a random policy
-    saved = run_dir.path("info", "c_t0_s0_eval_metrics.json")
+    saved = run_dir.eval_metrics("c_t0_s0")
     assert saved.exists() and json.loads(saved.read_text()) == pytest.approx(metrics)
 
 
@@ -91,7 +91,7 @@ def test_the_last_checkpoint_is_the_model_files_without_ckpt_best(tmp_path):
     run_dir, _, agent, _ = saved_session(tmp_path, spec, always=1)
     with torch.no_grad():
         agent.algorithm.net.heads[0].bias.copy_(torch.tensor([50.0, -50.0]))
-    agent.save(str(run_dir.path("model", "c_t0_s0")))  # the last eval checkpoint: now always action 0
+    agent.save(str(run_dir.model_prepath("c_t0_s0")))  # the last eval checkpoint: now always action 0
     for name, action in (("best", 1), ("last", 0)):
         played, env = enjoy.trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, checkpoint_name=name)
         assert played.act(np.zeros((1, 2), np.float32)).tolist() == [action]
@@ -105,7 +105,7 @@ def test_the_trained_agent_gets_the_weights_and_the_frozen_obs_statistics(tmp_pa
     spec.env.num_envs, spec.env.normalize_state = 3, True
     run_dir, _, agent, env = saved_session(tmp_path, spec)
     env.obs_norm.update(np.array([[1.0, -2.0], [3.0, 4.0]], np.float32))
-    checkpoint.save(run_dir.path("model", "c_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
+    checkpoint.save(run_dir.resume_file("c_t0_s0"), {}, agent, env, with_memory=False)
     played, played_env = enjoy.trained_agent(spec, run_dir, "c_t0_s0", num_envs=1, render=False)
     assert played_env.num_envs == 1 and spec.env.num_envs == 3  # the spec itself is left as it was
     saved = agent.algorithm.net.state_dict()
@@ -120,7 +120,7 @@ def test_enjoy_records_a_video_of_the_episode(tmp_path):
     spec = load_spec_dict({"name": "c", **GOOD})  # CartPole: reward 1 per step, renders 600x400
     run_dir, spec_path, _, _ = saved_session(tmp_path, spec)
     (ret,) = enjoy.enjoy(spec, spec_path, episodes=1, record=True)
-    reader = imageio.get_reader(run_dir.path("", "c_t0_s0_enjoy.mp4"))
+    reader = imageio.get_reader(run_dir.enjoy_video("c_t0_s0"))
     assert reader.count_frames() == ret  # one frame per step of the episode
     assert reader.get_data(0).shape == (400, 600, 3) and reader.get_meta_data()["fps"] == 50
     reader.close()
@@ -171,7 +171,7 @@ def test_played_agent_takes_the_frame_of_its_resume_checkpoint(tmp_path):
     spec = decaying_dqn_spec(num_envs=8)
     run_dir, _, agent, env = saved_session(tmp_path, spec)
     env.clock.t = 50
-    checkpoint.save(run_dir.path("model", "dqn_t0_s0_resume.pt"), {}, agent, env, with_memory=False)
+    checkpoint.save(run_dir.resume_file("dqn_t0_s0"), {}, agent, env, with_memory=False)
     played, played_env = enjoy.trained_agent(spec, run_dir, "dqn_t0_s0", num_envs=1, render=False)
     assert played_env.clock.frame == 400
     assert played.algorithm.explore_var.val == pytest.approx(1.0 - 0.9 * 400 / 800)

@@ -31,27 +31,27 @@ def write_session(run_dir, trial, session, strengths, kind="eval"):
     """A session dataframe whose returns are the random baseline plus `strengths` (frames 100, 200, ...)."""
     random_return = get_random_baseline("CartPole-v1")
     df = make_eval_df([random_return + x for x in strengths])
-    util.atomic_write_csv(df, run_dir.path("info", f"s_t{trial}_s{session}_session_df_{kind}.csv"))
+    util.atomic_write_csv(df, run_dir.session_df(f"s_t{trial}_s{session}", kind))
 
 
 def test_find_spec_name_reads_the_top_level_spec_file(tmp_path):
     run_dir = run_folder(tmp_path)
-    util.atomic_write_json(run_dir.path("", "a_spec.json"), {"b": {}})  # names another spec
-    util.atomic_write_json(run_dir.path("", "notes_spec.json"), {"notes": {}, "more": {}})  # two specs
+    util.atomic_write_json(run_dir.spec_file("a"), {"b": {}})  # names another spec
+    util.atomic_write_json(run_dir.spec_file("notes"), {"notes": {}, "more": {}})  # two specs
     assert retro.find_spec_name(run_dir) == "s"
 
 
 def test_find_spec_name_without_a_top_level_spec_file(tmp_path):
     run_dir = run_folder(tmp_path)
-    run_dir.path("", "s_spec.json").unlink()  # the trial and session spec files do not count
+    run_dir.spec_file("s").unlink()  # the trial and session spec files do not count
     with pytest.raises(LabError, match="is not a run folder: no {spec_name}_spec.json"):
         retro.find_spec_name(run_dir)
 
 
 def test_trial_indices_are_numeric_and_of_this_spec_only(tmp_path):
     run_dir = run_folder(tmp_path, trials=(10, 0, 2))
-    util.atomic_write_json(run_dir.path("", "s_b_t3_spec.json"), {"s_b": {}})  # another spec's trial
-    assert retro.trial_indices(run_dir, "s") == [0, 2, 10]
+    util.atomic_write_json(run_dir.spec_file("s_b_t3"), {"s_b": {}})  # another spec's trial
+    assert run_dir.trial_indices("s") == [0, 2, 10]
 
 
 def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
@@ -59,7 +59,7 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
     write_session(run_dir, 0, 0, [1, 3, 2, 4])
     write_session(run_dir, 0, 0, [1, 3, 2, 4], kind="train")
     write_session(run_dir, 0, 1, [3, 3, 4, 6])
-    run_dir.path("info", "s_t0_s2_session_df_eval.csv").touch()  # a session killed before its first write
+    run_dir.session_df("s_t0_s2", "eval").touch()  # a session killed before its first write
     write_session(run_dir, 1, 0, [100, 100, 100, 100])  # another trial's: not mixed in
     metrics = retro.analyse_trial(run_dir, "s", 0)
     assert metrics.pop("sessions") == [0, 1]  # the empty s2 is left out
@@ -76,24 +76,24 @@ def test_analyse_trial_recomputes_the_metrics_from_the_session_files(tmp_path):
     })
     assert (metrics["strength_iqm"], metrics["strength_ci_low"], metrics["strength_ci_high"]) == \
         pytest.approx((3.25, 2.5, 4.0))  # two sessions: their mean, [min, max] (test_analysis)
-    session0 = util.read_json(run_dir.path("info", "s_t0_s0_session_metrics_scalar.json"))
+    session0 = util.read_json(run_dir.session_metrics("s_t0_s0"))
     assert session0["strength"] == pytest.approx(2.5) and session0["stability"] == pytest.approx(5 / 6)
-    assert not run_dir.path("info", "s_t0_s2_session_metrics_scalar.json").exists()
-    saved = util.read_json(run_dir.path("", "s_t0_trial_metrics_scalar.json"))
+    assert not run_dir.session_metrics("s_t0_s2").exists()
+    saved = util.read_json(run_dir.trial_metrics("s_t0", top=True))
     assert saved.pop("sessions") == [0, 1] and saved == pytest.approx(metrics)
     for name in ("s_t0_s0_session_graph_eval.png", "s_t0_s0_session_graph_train.png",
                  "s_t0_s1_session_graph_eval.png", "s_t0_trial_graph_mean_returns.png"):
         assert run_dir.path("graph", name).stat().st_size > 0, name
-    assert not run_dir.path("graph", "s_t0_s1_session_graph_train.png").exists()  # no train dataframe
+    assert not run_dir.session_graph("s_t0_s1", "train").exists()  # no train dataframe
 
 
 def test_a_trial_without_session_data_gives_none(tmp_path):
     run_dir = run_folder(tmp_path)
     assert retro.analyse_trial(run_dir, "s", 0) is None  # no session dataframe at all
-    run_dir.path("info", "s_t0_s0_session_df_eval.csv").touch()
+    run_dir.session_df("s_t0_s0", "eval").touch()
     assert retro.analyse_trial(run_dir, "s", 0) is None  # only an empty one
     assert retro.trial_mean_curve(run_dir, "s_t0") is None
-    assert not run_dir.path("", "s_t0_trial_metrics_scalar.json").exists()
+    assert not run_dir.trial_metrics("s_t0", top=True).exists()
 
 
 def test_retro_analyse_a_train_run(tmp_path):
@@ -114,14 +114,14 @@ def test_retro_of_a_crashed_run_says_what_is_missing(tmp_path):
     assert err.value.exit_code == 2
     assert "1 trial(s) analysed, but the run is incomplete: s_t0_s1: no session dataframe in info/; " \
            "s_t1_s0: no session dataframe in info/; s_t1_s1: no session dataframe in info/" in str(err.value)
-    assert run_dir.path("", "s_t0_trial_metrics_scalar.json").exists()  # what there is was analysed
+    assert run_dir.trial_metrics("s_t0", top=True).exists()  # what there is was analysed
 
 
 def test_retro_of_a_run_stopped_short_names_the_frame_and_the_resume(tmp_path):
     run_dir = run_folder(tmp_path)
     write_session(run_dir, 0, 0, [1, 3, 2, 4])
     write_session(run_dir, 0, 1, [3])  # stops at frame 100 of the spec's 300
-    run_dir.path("model", "s_t0_s1_resume.pt").write_bytes(b"state")
+    run_dir.resume_file("s_t0_s1").write_bytes(b"state")
     with pytest.raises(retro.IncompleteRun, match=f"s_t0_s1: data stops at frame 100 of 300 "
                                                   f"\\(resume with train@{run_dir.root}\\)"):
         retro.retro_analyse(run_dir.root)
@@ -148,9 +148,9 @@ def search_folder(tmp_path, trials) -> RunDir:
     for t, (status, strength) in trials.items():
         record = {"trial": t, "values": {"agent.algorithm.gamma": 0.9 + t / 100, "agent.net.hid_layers": [4] * t},
                   "status": status, "error": "boom" if status == "failed" else None}
-        util.atomic_write_json(run_dir.path("info", f"s_t{t}_search_trial.json"), record)
+        util.atomic_write_json(run_dir.search_trial(f"s_t{t}"), record)
         if strength is not None:
-            util.atomic_write_json(run_dir.path("info", f"s_t{t}_trial_metrics_scalar.json"),
+            util.atomic_write_json(run_dir.trial_metrics(f"s_t{t}"),
                                    {"strength": strength, "frame": 300})
     return run_dir
 
@@ -164,7 +164,7 @@ def test_experiment_df_is_one_row_per_trial_strongest_first(tmp_path):
     assert df["agent.net.hid_layers"].tolist() == ["[4, 4]", "[]", "[4, 4, 4]", "[4]"]  # lists as JSON text
     assert df.loc[3, "error"] == "boom" and math.isnan(df.loc[3, "strength"])
     assert df.loc[0, "frame"] == 300 and math.isnan(df.loc[0, "consistency"])  # missing metrics are nan
-    assert util.read_json(run_dir.path("info", "s_t2_search_trial.json"))["status"] == "stopped"  # on disk too
+    assert util.read_json(run_dir.search_trial("s_t2"))["status"] == "stopped"  # on disk too
 
 
 def test_experiment_df_of_a_folder_without_search_records(tmp_path):
@@ -182,10 +182,10 @@ def test_analyse_experiment_keeps_the_models_of_the_strongest_trials(tmp_path):
     assert df["trial"].tolist()[:retro.KEEP_MODELS] == [1, 3, 0]
     kept = sorted(p.name for p in run_dir.root.joinpath("model").iterdir())
     assert kept == [f"s_t{t}_s0_{name}" for t in (0, 1, 3) for name in ("ckpt-best_net_model.pt", "net_model.pt")]
-    saved = pd.read_csv(run_dir.path("info", "s_experiment_df.csv"))
+    saved = pd.read_csv(run_dir.experiment_df("s"))
     assert saved["trial"].tolist() == [1, 3, 0, 2, 4]
-    assert run_dir.path("", "s_experiment_graph.png").read_bytes() == \
-        run_dir.path("graph", "s_experiment_graph.png").read_bytes()
+    assert run_dir.experiment_graph("s", top=True).read_bytes() == \
+        run_dir.experiment_graph("s").read_bytes()
 
 
 def test_plot_runs_draws_one_curve_per_trial_with_data(tmp_path):
@@ -258,10 +258,10 @@ def test_retro_command_of_a_crashed_run_exits_2(tmp_path):
 def test_analyse_experiment_without_the_top_level_spec_file(tmp_path):
     # search.Experiment run from code, not the lab's search mode: only the trials' spec files
     run_dir = search_folder(tmp_path, {0: ("done", 5.0), 1: ("failed", None)})
-    run_dir.path("", "s_spec.json").unlink()
+    run_dir.spec_file("s").unlink()
     run_dir.write_spec("s", SPEC, RunDir.prename("s", 0), seeds=[0], trial=0)
     assert retro.analyse_experiment(run_dir, "s")["trial"].tolist() == [0, 1]
-    assert run_dir.path("graph", "s_experiment_graph.png").stat().st_size
+    assert run_dir.experiment_graph("s").stat().st_size
 
 
 def test_a_failed_search_trial_does_not_fail_retro(tmp_path):

@@ -61,6 +61,51 @@ def test_path_is_under_the_root_or_a_subfolder(tmp_path):
         "a_t0_s0_net_model.pt"
 
 
+def test_the_file_names_of_a_run(tmp_path):
+    """The layout docs/ARCHITECTURE.md §5 lists and the original lab's tools read: spelt here once."""
+    run = RunDir(tmp_path)
+    names = {
+        run.spec_file("a_t0"): "a_t0_spec.json",
+        run.log_file("a_t0_s1"): "log/a_t0_s1.log",
+        run.tensorboard_dir("a_t0_s1"): "log/a_t0_s1",
+        run.tune_dir(): "log/tune",
+        run.session_df("a_t0_s1", "train"): "info/a_t0_s1_session_df_train.csv",
+        run.session_metrics("a_t0_s1"): "info/a_t0_s1_session_metrics_scalar.json",
+        run.session_graph("a_t0_s1", "eval"): "graph/a_t0_s1_session_graph_eval.png",
+        run.trial_metrics("a_t0"): "info/a_t0_trial_metrics_scalar.json",
+        run.trial_metrics("a_t0", top=True): "a_t0_trial_metrics_scalar.json",
+        run.trial_graph("a_t0"): "graph/a_t0_trial_graph_mean_returns.png",
+        run.trial_graph("a_t0", top=True): "a_t0_trial_graph_mean_returns.png",
+        run.global_df("a_t0"): "info/a_t0_global_df_eval.csv",
+        run.model_prepath("a_t0_s1"): "model/a_t0_s1",
+        run.model_prepath("a_t0_s1", best=True): "model/a_t0_s1_ckpt-best",
+        run.resume_file("a_t0_s1"): "model/a_t0_s1_resume.pt",
+        run.search_trial("a_t2"): "info/a_t2_search_trial.json",
+        run.experiment_df("a"): "info/a_experiment_df.csv",
+        run.experiment_graph("a"): "graph/a_experiment_graph.png",
+        run.experiment_graph("a", top=True): "a_experiment_graph.png",
+        run.multi_trial_graph("a"): "graph/a_multi_trial_graph_mean_returns_ma.png",
+        run.eval_metrics("a_t0_s1"): "info/a_t0_s1_eval_metrics.json",
+        run.enjoy_video("a_t0_s1"): "a_t0_s1_enjoy.mp4",
+    }
+    assert {path.relative_to(tmp_path).as_posix(): name for path, name in names.items()} == \
+        {name: name for name in names.values()}
+
+
+def test_the_files_of_a_trial_are_found_by_index(tmp_path):
+    run = RunDir.create("a", tmp_path)
+    for name in ("a_t0_s1", "a_t0_s10", "a_t0_s0", "a_t1_s0", "a_b_t0_s2"):  # a_b is another spec
+        run.session_df(name, "eval").write_text("")
+        run.resume_file(name).write_text("")
+        run.session_metrics(name).write_text("")
+        run.spec_file(name.rpartition("_")[0]).write_text("")
+    run.session_df("a_t0_s3", "train").write_text("")  # no eval rows: not an eval dataframe
+    assert run.session_dfs("a_t0") == {s: run.session_df(f"a_t0_s{s}", "eval") for s in (0, 1, 10)}
+    assert run.resume_files("a_t0") == sorted(run.resume_file(f"a_t0_s{s}") for s in (0, 1, 10))
+    assert run.session_metrics_files("a_t0") == sorted(run.session_metrics(f"a_t0_s{s}") for s in (0, 1, 10))
+    assert run.trial_indices("a") == [0, 1]
+
+
 def test_write_spec_is_a_runnable_spec_file_with_its_run_record(tmp_path):
     run = RunDir.create("s", tmp_path)
     spec_dict = spec_to_dict(load_spec_dict({"name": "s", **GOOD}))

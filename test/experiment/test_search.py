@@ -114,10 +114,10 @@ def test_search_on_a_ray_cluster(ray_head, tmp_path, monkeypatch):
     assert sorted(df["trial"]) == [0, 1] and set(df["status"]) == {"done"}
     assert sorted(df["agent.algorithm.gamma"]) == [0.5, 0.99]
     for t in (0, 1):
-        assert json.loads(run_dir.path("", f"s_t{t}_spec.json").read_text())["s"]["agent"]["algorithm"]["gamma"] \
+        assert json.loads(run_dir.spec_file(f"s_t{t}").read_text())["s"]["agent"]["algorithm"]["gamma"] \
             == df.set_index("trial").loc[t, "agent.algorithm.gamma"]
-        assert pd.read_csv(run_dir.path("info", f"s_t{t}_s0_session_df_eval.csv"))["frame"].iloc[-1] == 200
-    assert pd.read_csv(run_dir.path("info", "s_experiment_df.csv"))["trial"].tolist() == df["trial"].tolist()
+        assert pd.read_csv(run_dir.session_df(f"s_t{t}_s0", "eval"))["frame"].iloc[-1] == 200
+    assert pd.read_csv(run_dir.experiment_df("s"))["trial"].tolist() == df["trial"].tolist()
     for name in ("s_experiment_graph.png", "s_multi_trial_graph_mean_returns_ma.png"):
         assert run_dir.path("graph", name).stat().st_size > 0
 
@@ -132,8 +132,8 @@ def test_a_crashing_trial_is_marked_and_the_experiment_goes_on(ray_head, tmp_pat
     for seed in (1000, 1002):
         prename = f"s_t{df.loc[seed, 'trial']}"
         assert df.loc[seed, "status"] == "done" and df.loc[seed, "frame"] == 200
-        assert run_dir.path("", f"{prename}_trial_metrics_scalar.json").exists()
-        assert run_dir.path("graph", f"{prename}_trial_graph_mean_returns.png").exists()
+        assert run_dir.trial_metrics(f"{prename}", top=True).exists()
+        assert run_dir.trial_graph(f"{prename}").exists()
         assert list(run_dir.root.joinpath("model").glob(f"{prename}_s0_*model.pt"))
     # retro-analysis rebuilds the same table from the files alone
     again = retro.retro_analyse(run_dir.root)["experiment_df"].set_index("meta.random_seed")
