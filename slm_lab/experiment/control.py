@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import logging
 import multiprocessing as mp
 import os
 import threading
@@ -11,14 +10,15 @@ import traceback
 from collections.abc import Callable
 
 import numpy as np
-import pandas as pd
 
 from slm_lab.agent.agent import Agent
 from slm_lab.agent.hogwild import GlobalNets
 from slm_lab.agent.net.base import NonFiniteError
 from slm_lab.env import make_env
 from slm_lab.experiment import analysis, checkpoint
+from slm_lab.experiment.callbacks import LogLine, Report, SessionFiles, TensorBoard
 from slm_lab.experiment.evaluate import RigorousEval
+from slm_lab.experiment.loop import Callback, Loop
 from slm_lab.experiment.progress import ProgressLine
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, util
@@ -30,146 +30,84 @@ log = logger.get_logger(__name__)
 
 
 class Session:
-    """The book's control loop (Algorithm 1.1), batched over `num_envs`, with checkpoints.
+    """One agent in one env with one seed, trained to max_frame by the loop (loop.py) with the
+    session's callbacks, in this order: the rigorous eval (with `meta.rigorous_eval`),
+    TensorBoard, the log line, the checkpoint files, the `on_eval` report, the progress line.
 
     Log checkpoints (every log_frequency frames) add a train row; eval checkpoints (every
     eval_frequency) add an eval row when `rigorous_eval` is set (else the train rows are the
     eval rows, as in the original lab) and write the dataframes, the model files and the
-    resume checkpoint, in that order, each atomically (without rigorous_eval: once, as eval).
+    resume checkpoint (callbacks.SessionFiles).
     """
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int,
                  resume: bool = False, progress: bool = False, on_eval: Callable[[dict], None] | None = None,
                  global_nets: GlobalNets | None = None):
         self.spec, self.run_dir, self.seed = spec, run_dir, seed
-        self.on_eval = on_eval  # e.g. a Ray Tune report; called with each eval row
         self.prename = RunDir.prename(spec.name, trial, session)
         util.set_random_seed(seed)
         util.init_torch(util.threads_per_process(spec.meta.max_session))
         self.env = make_env(spec.env, seed)
         self.agent = Agent(spec, self.env, global_nets)
         meta = spec.meta
-        self.log_frequency = meta.log_frequency or meta.eval_frequency
-        self.eval_frequency = meta.eval_frequency
-        self.best_ma = -np.inf
-        self.saved_frame = -1  # the frame of the last eval checkpoint
-        self.rigorous_eval = RigorousEval(spec, seed, self.env) if meta.rigorous_eval else None
-        self.resume_path = run_dir.resume_file(self.prename)
-        if resume:
-            self._resume()
-        self.tb = util.TensorBoardLogger(str(run_dir.tensorboard_dir(self.prename)))
+        self.stop = StopRequest()  # entered while the loop runs
+        evals = [RigorousEval(spec, seed, self.env)] if meta.rigorous_eval else []
+        self.files = SessionFiles(run_dir, self.prename, self.agent, self.env, meta.checkpoint_memory)
+        checkpoint_frame = self._resume() if resume else -1
         self.progress = ProgressLine(self.prename, self.env.max_frame, active=None if progress else False)
+        callbacks = [*evals, TensorBoard(run_dir.tensorboard_dir(self.prename)),
+                     LogLine(self.prename, quiet=self.progress.active), self.files]
+        if on_eval is not None:  # e.g. a Ray Tune report
+            callbacks.append(Report(on_eval, separate_eval=bool(meta.rigorous_eval)))
+        self.loop = Loop(self.agent, self.env, [_StopOn(self.stop), *callbacks, self.progress],
+                         log_frequency=meta.log_frequency or meta.eval_frequency,
+                         eval_frequency=meta.eval_frequency, checkpoint_frame=checkpoint_frame)
 
     def run(self) -> dict:
         """Train to max_frame; return the session metrics. SIGINT/SIGTERM checkpoint and stop."""
-        clock, env, agent = self.env.clock, self.env, self.agent
-        next_log, next_eval = (_next_multiple(clock.frame, f) for f in (self.log_frequency, self.eval_frequency))
-        state = env.reset(seed=self.seed + clock.frame if clock.frame else None)
-        with StopRequest() as stop:
-            while not env.done and not stop:
-                action = agent.act(state)
-                next_state, reward, terminated, truncated, info = env.step(action)
-                self._update(state, action, reward, info["final_obs"], terminated, truncated)
-                state = next_state
-                if clock.frame >= next_log:
-                    next_log += self.log_frequency
-                    self._log_checkpoint()
-                if clock.frame >= next_eval:
-                    next_eval += self.eval_frequency
-                    self._eval_checkpoint()
-                if self.progress.active and clock.t % 64 == 0:  # total_reward is a nanmean: skip it unless shown
-                    self.progress.update(clock.frame, env.total_reward)
-        self.progress.close()
-        if stop:
-            self._interrupted(stop.signum)
-        train_rows = agent.metrics.rows["train"]
-        if not train_rows or train_rows[-1]["frame"] != clock.frame:
-            self._log_checkpoint()  # the last frame is always logged, evaluated and saved
-        if self.saved_frame != clock.frame:
-            self._eval_checkpoint()
+        frame = self.env.clock.frame
+        with self.stop:
+            try:
+                self.loop.run(seed=self.seed + frame if frame else None)
+            except NonFiniteError as err:
+                raise LabError(f"{self.prename}: {err} (frame {self.env.clock.frame}); the last good checkpoint "
+                               f"is in {self.run_dir.path('model', '')}: resume with train@{self.run_dir.root}") from err
+        if self.stop:
+            self._interrupted(self.stop.signum)
         return self._finish()
 
-    def _update(self, *transition) -> None:
-        try:
-            self.agent.update(*transition)
-        except NonFiniteError as err:
-            raise LabError(f"{self.prename}: {err} (frame {self.env.clock.frame}); the last good checkpoint "
-                           f"is in {self.run_dir.path('model', '')}: resume with train@{self.run_dir.root}") from err
-
-    def _log_checkpoint(self) -> None:
-        row = self.agent.metrics.add_row("train")
-        self.tb.log_row(row, row["frame"])
-        loss = f"loss {row['loss']:.4g}" if row["opt_step"] else "no update yet"  # no loss before one
-        log.log(logging.DEBUG if self.progress.active else logging.INFO,
-                f"{self.prename} frame {row['frame']:>8} | fps {row['fps']:>7.0f} | return "
-                f"{row['total_reward']:8.2f} | ma {row['total_reward_ma']:8.2f} | {loss}")
-        if not self.rigorous_eval and self.on_eval is not None:
-            self.on_eval(row)  # the train rows are the eval rows
-
-    def _eval_checkpoint(self) -> None:
-        """Score (with rigorous_eval), then save the dataframes, the models and the resume state."""
-        if self.rigorous_eval:
-            self.agent.metrics.add_row("eval", total_reward=self.rigorous_eval(self.agent))
-        rows = self.agent.metrics.rows["eval"]
-        self._save_dfs()
-        self.agent.save(str(self.run_dir.model_prepath(self.prename)))
-        if rows and rows[-1]["total_reward_ma"] > self.best_ma:
-            self.best_ma = rows[-1]["total_reward_ma"]
-            self.agent.save(str(self.run_dir.model_prepath(self.prename, best=True)))
-        self._save_resume()
-        self.saved_frame = self.env.clock.frame
-        if self.rigorous_eval and self.on_eval is not None:
-            self.on_eval(rows[-1])
-
-    def _df_files(self) -> dict[str, str]:
-        """Rows kind → file kind: without a separate eval the train rows are saved once, as eval."""
-        return {"train": "train", "eval": "eval"} if self.agent.metrics.separate_eval else {"train": "eval"}
-
-    def _save_dfs(self) -> None:
-        for kind, file in self._df_files().items():
-            df = self.agent.metrics.df(kind)
-            util.atomic_write_csv(df, self.run_dir.session_df(self.prename, file))
-
-    def _save_resume(self) -> None:
-        session_state = {"best_ma": float(self.best_ma), "frame": self.env.clock.frame}
-        checkpoint.save(self.resume_path, session_state, self.agent, self.env,
-                        with_memory=self.spec.meta.checkpoint_memory)
-
-    def _resume(self) -> None:
-        """Continue from the resume checkpoint: state, then the dataframes up to its frame."""
-        state = checkpoint.load(self.resume_path)
-        session_state = checkpoint.restore(state, self.agent, self.env)
-        self.best_ma = session_state["best_ma"]
-        frame = self.saved_frame = session_state["frame"]
-        for kind, file in self._df_files().items():
-            path = self.run_dir.session_df(self.prename, file)
-            df = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=analysis.COLUMNS)
-            self.agent.metrics.load_df(kind, df[df["frame"] <= frame])
-        log.info(f"{self.prename} resumes at frame {frame} from {self.resume_path}")
+    def _resume(self) -> int:
+        """Continue from the resume checkpoint; the frame of its eval checkpoint."""
+        frame = self.files.resume()
+        log.info(f"{self.prename} resumes at frame {frame} from {self.run_dir.resume_file(self.prename)}")
+        return frame
 
     def _interrupted(self, signum: int) -> None:
-        self._save_dfs()
-        self._save_resume()
-        self._close()
+        self.files.save_dfs()
+        self.files.save_resume()
+        self.env.close()
         raise Interrupted(f"{self.prename} stopped by signal {signum} at frame {self.env.clock.frame}; "
-                           f"checkpoint saved, resume with train@{self.run_dir.root}", signum)
+                          f"checkpoint saved, resume with train@{self.run_dir.root}", signum)
 
     def _finish(self) -> dict:
-        self._save_dfs()
-        dfs = {file: self.agent.metrics.df(kind) for kind, file in self._df_files().items()}
-        metrics = analysis.save_session_analysis(self.spec, self.run_dir, self.prename, dfs)
+        self.files.save_dfs()
+        metrics = analysis.save_session_analysis(self.spec, self.run_dir, self.prename, self.files.dfs())
         if not self.env.clock.opt_step and self.agent.algorithm.nets:
             log.warning(f"{self.prename} ended at frame {self.env.clock.frame} without a single update (no first "
                         f"batch): its metrics are an untrained agent's; raise env.max_frame or lower what the "
                         f"first batch waits for (training_frequency, training_start_step, time_horizon, batch_size)")
-        self._close()
+        self.env.close()
         return metrics
 
-    def _close(self) -> None:
-        self.tb.close()
-        self.env.close()
-        if self.rigorous_eval:
-            self.rigorous_eval.close()
+
+class _StopOn(Callback):
+    """Stops the loop once a signal came (the loop then ends without its last checkpoints)."""
+
+    def __init__(self, stop: StopRequest):
+        self.stop = stop
+
+    def on_step(self, loop: Loop) -> bool:
+        return not self.stop
 
 
 class Interrupted(LabError):
@@ -182,11 +120,6 @@ class Interrupted(LabError):
 
     def __reduce__(self):
         return Interrupted, (str(self), self.signum)
-
-
-def _next_multiple(frame: int, frequency: int) -> int:
-    """The first checkpoint frame after `frame` on the grid frequency, 2·frequency, ..."""
-    return (frame // frequency + 1) * frequency
 
 
 def run_session(spec_dict: dict, root: str, trial: int, session: int, seed: int, resume: bool = False,

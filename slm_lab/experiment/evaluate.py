@@ -6,26 +6,47 @@ import numpy as np
 import torch
 
 from slm_lab.env import Env, make_env
+from slm_lab.experiment.loop import Callback, Loop
 
 EVAL_SEED_OFFSET = 1_000_003  # eval envs never replay the training envs' episodes
+
+
+class Episodes(Callback):
+    """Stops a play loop once `episodes` episodes finished; their raw returns, and with
+    `render` env 0's frame before each step."""
+
+    def __init__(self, episodes: int, render: bool = False):
+        self.episodes, self.render = episodes, render
+        self.returns: list[float] = []
+        self.frames: list[np.ndarray] = []
+
+    def on_start(self, loop: Loop) -> None:
+        self._render(loop.env)
+
+    def on_step(self, loop: Loop) -> bool:
+        *_, terminated, truncated = loop.transition
+        self.returns += [float(loop.env.last_returns[i]) for i in np.flatnonzero(terminated | truncated)]
+        if len(self.returns) >= self.episodes:
+            return False
+        self._render(loop.env)
+        return True
+
+    def _render(self, env: Env) -> None:
+        if self.render:
+            self.frames.append(env.u_env.envs[0].render())
 
 
 @torch.no_grad()
 def run_episodes(agent, env: Env, episodes: int, render: bool = False) -> tuple[list[float], list[np.ndarray]]:
     """Act in `env` until `episodes` episodes finished; their raw returns (and env 0's frames)."""
-    returns, frames = [], []
-    state = env.reset()
-    while len(returns) < episodes:
-        if render:
-            frames.append(env.u_env.envs[0].render())
-        state, _, terminated, truncated, _ = env.step(agent.act(state))
-        for i in np.flatnonzero(terminated | truncated):
-            returns.append(float(env.last_returns[i]))
-    return returns[:episodes], frames
+    play = Episodes(episodes, render)
+    Loop(agent, env, [play], learn=False).run()
+    return play.returns[:episodes], play.frames
 
 
-class RigorousEval:
-    """`meta.rigorous_eval` episodes in a separate env at each eval checkpoint (the book's eval).
+class RigorousEval(Callback):
+    """`meta.rigorous_eval` episodes in a separate env at each eval checkpoint (the book's eval):
+    their mean return is the checkpoint's eval row.
 
     The eval env shares the training env's observation statistics but never updates them.
     """
@@ -37,11 +58,15 @@ class RigorousEval:
         if self.env.obs_norm is not None:
             self.env.obs_norm.frozen = True
 
-    def __call__(self, agent) -> float:
+    def on_checkpoint(self, loop: Loop) -> None:
+        loop.agent.metrics.add_row("eval", total_reward=self.score(loop.agent))
+
+    def score(self, agent) -> float:
+        """The mean return of the episodes `agent` plays."""
         if self.env.obs_norm is not None:
             self.env.obs_norm.load_state_dict(self.train_env.obs_norm.state_dict())
         returns, _ = run_episodes(agent, self.env, self.episodes)
         return float(np.mean(returns))
 
-    def close(self) -> None:
+    def on_end(self, loop: Loop) -> None:
         self.env.close()

@@ -14,6 +14,7 @@ from typing import Any
 from slm_lab.experiment.analysis import format_summary
 from slm_lab.experiment import resume
 from slm_lab.experiment.control import Trial
+from slm_lab.experiment.loop import Callback, Loop
 from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, util
@@ -199,17 +200,24 @@ def first_update_frame(spec: Spec, limit: int) -> int | None:
         agent = Agent(spec, env)
         if not agent.algorithm.nets:
             return None
-        state = env.reset(seed=0)
-        while env.clock.frame < limit:
-            action = agent.act(state)
-            next_state, reward, terminated, truncated, info = env.step(action)
-            agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
-            if agent.memory.ready:
-                return env.clock.frame
-            state = next_state
-        return None
+        probe = _FirstBatch(limit)
+        Loop(agent, env, [probe], learn=False).run(seed=0)
+        return probe.frame
     finally:
         env.close()
+
+
+class _FirstBatch(Callback):
+    """Fills the agent's memory without training; stops at its first batch (`frame`) or at `limit` frames."""
+
+    def __init__(self, limit: int):
+        self.limit, self.frame = limit, None
+
+    def on_step(self, loop: Loop) -> bool:
+        loop.agent.memory.update(*loop.transition)
+        if loop.agent.memory.ready:
+            self.frame = loop.env.clock.frame
+        return self.frame is None and loop.env.clock.frame < self.limit
 
 
 def fit_first_update(spec: Spec, spec_max_frame: int) -> Spec:

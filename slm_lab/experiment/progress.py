@@ -5,10 +5,13 @@ from __future__ import annotations
 import sys
 import time
 
+from slm_lab.experiment.loop import Callback, Loop
+
 REFRESH_S = 1.0
+EVERY_T = 64  # steps between looks at the clock: the return it shows is a nanmean over envs
 
 
-class ProgressLine:
+class ProgressLine(Callback):
     """Rewrites one stderr line at most once a second. Inactive when stderr is not a terminal
     (CI, log files), where the sessions' periodic log lines report progress instead."""
 
@@ -16,6 +19,13 @@ class ProgressLine:
         self.name, self.max_frame = name, max_frame
         self.active = sys.stderr.isatty() if active is None else active
         self._last = (time.perf_counter(), 0)  # (time, frame) of the last refresh
+
+    def on_step(self, loop: Loop) -> None:
+        if self.active and loop.env.clock.t % EVERY_T == 0:  # total_reward costs: skip it unless shown
+            self.update(loop.env.clock.frame, loop.env.total_reward)
+
+    def on_end(self, loop: Loop) -> None:
+        self.close()
 
     def update(self, frame: int, total_reward: float) -> None:
         now = time.perf_counter()

@@ -180,27 +180,3 @@ def package_versions() -> dict[str, str]:
 def get_ts() -> str:
     """Now as YYYY_MM_DD_HHMMSS, the timestamp in run folder names."""
     return datetime.now().strftime(FILE_TS_FORMAT)
-
-
-class TensorBoardLogger:
-    """Scalars of metrics rows into TensorBoard event files under `log_dir`."""
-
-    def __init__(self, log_dir: str | os.PathLike):
-        # imported here: tensorboard takes seconds to import and most callers never need it
-        from torch.utils.tensorboard import SummaryWriter
-        self.writer = SummaryWriter(log_dir=str(log_dir))
-
-    def log_row(self, row: Mapping[str, Any], step: int, prefix: str = "") -> None:
-        """Add each finite numeric value of `row` as scalar `{prefix}{key}` at `step`.
-
-        nan marks "not measured yet" (e.g. no finished episode), so it is skipped, not plotted.
-        """
-        for key, val in row.items():
-            if isinstance(val, np.generic) or (isinstance(val, torch.Tensor) and val.numel() == 1):
-                val = val.item()
-            if isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val):
-                self.writer.add_scalar(f"{prefix}{key}", val, global_step=step)
-
-    def close(self) -> None:
-        self.writer.flush()
-        self.writer.close()

@@ -25,21 +25,14 @@ def test_run_episodes_collects_exactly_n_returns():
     assert returns == [5.0, 5.0, 5.0, 5.0]  # 5 steps of reward 1
 
 
-def test_rigorous_eval_feeds_the_eval_rows(tmp_path):
+def test_rigorous_eval_feeds_the_eval_rows(tmp_path, monkeypatch):
     s = spec(1, seed=0)
     s.meta.rigorous_eval = 2
     session = Session(s, RunDir.create("c", tmp_path), 0, 0, seed=0)
-    real_eval = session.rigorous_eval
-
-    class GreedyZero:  # action 0 scores 0 in the eval env
-        def __call__(self, agent):
-            return real_eval(Always(0, 1))
-
-        def close(self):
-            real_eval.close()
-
-    session.rigorous_eval = GreedyZero()
+    (rigorous,) = [cb for cb in session.loop.callbacks if isinstance(cb, RigorousEval)]
+    real_score = rigorous.score
+    monkeypatch.setattr(rigorous, "score", lambda agent: real_score(Always(0, 1)))  # action 0 scores 0
     session.run()
     assert (session.agent.metrics.df("eval")["total_reward"] == 0).all()
-    assert real_eval.env.clock.epi == 4 * 2  # 4 eval checkpoints of 2 episodes
+    assert rigorous.env.clock.epi == 4 * 2  # 4 eval checkpoints of 2 episodes
     assert session.agent.metrics.df("train")["total_reward"].max() > 0  # training itself scores

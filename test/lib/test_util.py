@@ -1,7 +1,6 @@
 """Atomic writes, seeding and provenance helpers of slm_lab/lib/util.py."""
 
 import json
-import math
 import random
 import re
 
@@ -95,20 +94,3 @@ def test_package_versions():
 
 def test_get_ts_format():
     assert re.fullmatch(r"\d{4}_\d{2}_\d{2}_\d{6}", util.get_ts())
-
-
-def test_tensorboard_logger_skips_nan(tmp_path):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    tb = util.TensorBoardLogger(tmp_path)
-    tb.log_row({"loss": 0.5, "total_reward": float("nan"), "lr": np.float32(1e-3),
-                "grad_norm": torch.tensor(2.0), "name": "x"}, step=10, prefix="train/")
-    tb.log_row({"loss": 0.25, "total_reward": 1.0}, step=20, prefix="train/")
-    tb.close()
-    acc = EventAccumulator(str(tmp_path))
-    acc.Reload()
-    tags = acc.Tags()["scalars"]
-    assert sorted(tags) == ["train/grad_norm", "train/loss", "train/lr", "train/total_reward"]
-    assert [(e.step, e.value) for e in acc.Scalars("train/loss")] == [(10, 0.5), (20, 0.25)]
-    assert [e.step for e in acc.Scalars("train/total_reward")] == [20]
-    assert math.isclose(acc.Scalars("train/lr")[0].value, 1e-3, rel_tol=1e-6)

@@ -1,4 +1,4 @@
-"""A small training loop for learning tests: the Session's loop without checkpoints or files."""
+"""Learning tests train with the lab's loop (slm_lab/experiment/loop.py), without checkpoints or files."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 
 from slm_lab.agent.agent import Agent
 from slm_lab.env import make_env
+from slm_lab.experiment.loop import Loop
 from slm_lab.lib import util
 from slm_lab.spec.validate import load_spec_dict
 
@@ -25,12 +26,7 @@ def learn(spec_dict: dict, seed: int = 0) -> float:
 def train_agent(agent: Agent) -> float:
     """`learn` for an agent made already (a test that inspects it afterwards)."""
     env = agent.algorithm.env
-    state = env.reset()
-    while not env.done:
-        action = agent.act(state)
-        next_state, reward, terminated, truncated, info = env.step(action)
-        agent.update(state, action, reward, info["final_obs"], terminated, truncated)
-        state = next_state
+    Loop(agent, env).run()
     return float(np.mean(env.recent_returns()[-10:]))
 
 
