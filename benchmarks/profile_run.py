@@ -28,7 +28,7 @@ Key = tuple[str, int, str]  # pstats' (file, line, function)
 def _session(spec_file: str, spec_name: str, sets: dict, frames: int | None, seed: int, tmp: str):
     from slm_lab.experiment.control import Session
     from slm_lab.experiment.run_data import RunDir
-    from slm_lab.spec import load_spec, load_spec_dict
+    from slm_lab.spec.validate import load_spec, load_spec_dict
 
     d = load_spec(spec_file, spec_name, sets).model_dump()
     if frames:

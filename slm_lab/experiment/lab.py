@@ -14,12 +14,13 @@ from typing import Any
 from slm_lab.experiment.analysis import format_summary
 from slm_lab.experiment import resume
 from slm_lab.experiment.control import Trial
+from slm_lab.experiment.loop import Callback, Loop
 from slm_lab.experiment.preflight import check_runnable
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.experiment.trackers import prepare as prepare_trackers
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError
-from slm_lab.spec import Spec, fan_out_sets, load_spec, spec_to_dict
+from slm_lab.spec.validate import Spec, fan_out_sets, load_spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 DEV_MAX_FRAME = 10_000
@@ -105,7 +106,7 @@ def _resume(run_dir: RunDir, spec_name: str, sets: dict | None, spec_file: str |
     frames = resume.session_frames(run_dir, spec)
     budget = resume.session_max_frame(spec)
     if min(frames) >= budget:
-        metrics_path = run_dir.path("", f"{RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json")
+        metrics_path = run_dir.trial_metrics(RunDir.prename(spec.name, 0), top=True)
         print(f"\n{spec.name}: nothing left to train: every session reached its {budget} frames "
               f"(checkpoints at {frames}); to train on, resume with a larger max_frame, e.g. "
               f"--set env.max_frame={2 * spec.env.max_frame}\n  run folder: {run_dir.root}")
@@ -123,7 +124,7 @@ def _play(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | 
     kind, _, target = mode.partition("@")
     if target == "latest" or Path(target).is_dir():
         run_dir = resume.find_run_dir(spec_name, target, data_dir, mode=kind)
-        spec_path = run_dir.path("", f"{RunDir.prename(spec_name, 0, 0)}_spec.json")
+        spec_path = run_dir.spec_file(RunDir.prename(spec_name, 0, 0))
     elif isinstance(spec_file, dict):
         raise LabError(f"{mode}: a spec built in code has no session beside it; name a run folder or 'latest'")
     else:
@@ -135,7 +136,7 @@ def _play(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict | 
 
 
 def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bool = False) -> dict:
-    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    handler = logger.add_file_handler(str(run_dir.log_file(spec.name)))
     start = time.perf_counter()
     try:  # removed after the run, so that a later run in this process does not log into this one
         if not resume:
@@ -152,7 +153,7 @@ def _train(spec: Spec, run_dir: RunDir, mode: str, sets: dict | None, resume: bo
 def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | None):
     from slm_lab.experiment.search import Experiment
 
-    handler = logger.add_file_handler(str(run_dir.path("log", f"{spec.name}.log")))
+    handler = logger.add_file_handler(str(run_dir.log_file(spec.name)))
     start = time.perf_counter()
     try:
         run_dir.write_spec(spec.name, spec_to_dict(spec), spec.name, mode="search", sets=sets or {})
@@ -164,7 +165,7 @@ def _search(spec: Spec, run_dir: RunDir, sets: dict | None, ray_address: str | N
     cols = ["trial", *df.columns[1:df.columns.get_loc("status")], "status", "strength", "total_reward_ma"]
     print(f"\n{spec.name} search done in {format_wall(time.perf_counter() - start)}, strongest first:\n"
           f"{df[cols].to_string(index=False)}\n"
-          f"  experiment dataframe: {run_dir.path('info', spec.name + '_experiment_df.csv')}\n"
+          f"  experiment dataframe: {run_dir.experiment_df(spec.name)}\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")
     return df
 
@@ -204,17 +205,24 @@ def first_update_frame(spec: Spec, limit: int) -> int | None:
         agent = Agent(spec, env)
         if not agent.algorithm.nets:
             return None
-        state = env.reset(seed=0)
-        while env.clock.frame < limit:
-            action = agent.act(state)
-            next_state, reward, terminated, truncated, info = env.step(action)
-            agent.memory.update(state, action, reward, info["final_obs"], terminated, truncated)
-            if agent.algorithm.schedule.due(agent.memory):
-                return env.clock.frame
-            state = next_state
-        return None
+        probe = _FirstBatch(limit)
+        Loop(agent, env, [probe], learn=False).run(seed=0)
+        return probe.frame
     finally:
         env.close()
+
+
+class _FirstBatch(Callback):
+    """Fills the agent's memory without training; stops at its first batch (`frame`) or at `limit` frames."""
+
+    def __init__(self, limit: int):
+        self.limit, self.frame = limit, None
+
+    def on_step(self, loop: Loop) -> bool:
+        loop.agent.memory.update(*loop.transition)
+        if loop.agent.algorithm.schedule.due(loop.agent.memory):
+            self.frame = loop.env.clock.frame
+        return self.frame is None and loop.env.clock.frame < self.limit
 
 
 def fit_first_update(spec: Spec, spec_max_frame: int) -> Spec:
@@ -246,5 +254,5 @@ def _report(spec: Spec, run_dir: RunDir, metrics: dict, wall: float) -> None:
     headline, *details = format_summary(
         metrics, ("final_return", "total_reward_ma", "strength", "stability", "consistency"))
     print(f"\n{spec.name} done in {format_wall(wall)}: {headline}\n" + "".join(f"  {line}\n" for line in details) +
-          f"  metrics: {run_dir.root / RunDir.prename(spec.name, 0)}_trial_metrics_scalar.json\n"
+          f"  metrics: {run_dir.trial_metrics(RunDir.prename(spec.name, 0), top=True)}\n"
           f"  graphs:  {run_dir.root / 'graph'}\n  run folder: {run_dir.root}")

@@ -23,10 +23,11 @@ import time
 from collections.abc import Mapping
 from typing import Any, Protocol
 
+from slm_lab.experiment.loop import Callback, Loop
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib import logger, util
 from slm_lab.lib.error import LabError, SpecError
-from slm_lab.spec import Spec, spec_to_dict
+from slm_lab.spec.validate import Spec, spec_to_dict
 
 log = logger.get_logger(__name__)
 # tracker → (module it imports, what to pip install for it)
@@ -71,19 +72,23 @@ class Tracker(Protocol):
     def finish(self, summary: Mapping[str, float], step: int, status: str) -> None: ...
 
 
-class Trackers:
-    """The session's loggers: TensorBoard (always) and a run in each of `meta.trackers`. One that
-    fails (a lost server) is dropped with a warning and the session goes on: its run folder
-    keeps every number."""
+class Trackers(Callback):
+    """The session's loggers, one callback of its loop: TensorBoard (always) and a run in each of
+    `meta.trackers`, fed each train row at its frame. One that fails (a lost server) is dropped
+    with a warning and the session goes on: its run folder keeps every number. The session
+    closes them (`close`) with its metrics and how it ended."""
 
     def __init__(self, spec: Spec, run_dir: RunDir, trial: int, session: int, seed: int):
         self.prename = RunDir.prename(spec.name, trial, session)
         params = spec_params(spec)
         tags = {"run_dir": str(run_dir.root.resolve()), "trial": trial, "session": session, "seed": seed}
         makers = {"mlflow": MLflowTracker, "wandb": WandbTracker}
-        self.trackers: dict[str, Tracker] = {"tensorboard": TensorBoardTracker(run_dir.path("log", self.prename))}
+        self.trackers: dict[str, Tracker] = {"tensorboard": TensorBoardTracker(run_dir.tensorboard_dir(self.prename))}
         self.trackers.update({name: makers[name](spec, run_dir, self.prename, params, tags)
                               for name in spec.meta.trackers})
+
+    def on_log(self, loop: Loop, row: dict) -> None:
+        self.log(row, row["frame"])
 
     def log(self, row: Mapping[str, Any], step: int) -> None:
         scalars = util.finite_scalars(row)
@@ -141,13 +146,17 @@ class TensorBoardTracker:
     """Event files under log/{prename}/ (`tensorboard --logdir data/RUN/log`)."""
 
     def __init__(self, log_dir: os.PathLike):
-        self.writer = util.TensorBoardLogger(log_dir)
+        # imported here: tensorboard takes seconds to import and most callers never need it
+        from torch.utils.tensorboard import SummaryWriter
+        self.writer = SummaryWriter(log_dir=str(log_dir))
 
     def log(self, scalars: Mapping[str, float], step: int) -> None:
-        self.writer.log_row(scalars, step)
+        for key, val in scalars.items():
+            self.writer.add_scalar(key, val, global_step=step)
 
     def finish(self, summary: Mapping[str, float], step: int, status: str) -> None:
-        self.writer.close()  # the session metrics are not curves: they stay in the run folder's files
+        self.writer.flush()  # the session metrics are not curves: they stay in the run folder's files
+        self.writer.close()
 
 
 class MLflowTracker:

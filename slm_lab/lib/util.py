@@ -195,20 +195,3 @@ def finite_scalars(row: Mapping[str, Any]) -> dict[str, float | int]:
             scalars[key] = val
     return scalars
 
-
-class TensorBoardLogger:
-    """Scalars of metrics rows into TensorBoard event files under `log_dir`."""
-
-    def __init__(self, log_dir: str | os.PathLike):
-        # imported here: tensorboard takes seconds to import and most callers never need it
-        from torch.utils.tensorboard import SummaryWriter
-        self.writer = SummaryWriter(log_dir=str(log_dir))
-
-    def log_row(self, row: Mapping[str, Any], step: int, prefix: str = "") -> None:
-        """Add each finite numeric value of `row` as scalar `{prefix}{key}` at `step`."""
-        for key, val in finite_scalars(row).items():
-            self.writer.add_scalar(f"{prefix}{key}", val, global_step=step)
-
-    def close(self) -> None:
-        self.writer.flush()
-        self.writer.close()

@@ -16,7 +16,7 @@ from slm_lab.cli import main
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.experiment.trackers import Trackers
 from slm_lab.lib.error import SpecError
-from slm_lab.spec import load_spec, load_spec_dict
+from slm_lab.spec.validate import load_spec, load_spec_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC = {
