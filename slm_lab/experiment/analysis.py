@@ -232,8 +232,13 @@ def metric_notes(metrics: dict) -> dict[str, str]:
     return notes
 
 
-def _num(x: float) -> str:
-    return "nan" if not np.isfinite(x) else f"{x:.4g}" if abs(x) < 1e4 else f"{x:.0f}"
+def _finite(x: float | None) -> bool:
+    """Whether a metric is a number; JSON keeps a nan bound (one session) as null."""
+    return x is not None and bool(np.isfinite(x))
+
+
+def _num(x: float | None) -> str:
+    return "nan" if not _finite(x) else f"{x:.4g}" if abs(x) < 1e4 else f"{x:.0f}"
 
 
 def format_summary(metrics: dict, keys: Sequence[str]) -> list[str]:
@@ -248,7 +253,7 @@ def format_summary(metrics: dict, keys: Sequence[str]) -> list[str]:
         return f"{key} {value}{'*' if key in notes else ''}"
 
     lines = [", ".join(point(k) for k in keys)]
-    ranged = [k for k in keys if np.isfinite(metrics.get(f"{k}_ci_low", np.nan))]
+    ranged = [k for k in keys if _finite(metrics.get(f"{k}_ci_low"))]
     if ranged:
         lines.append(f"IQM over {metrics['num_sessions']} sessions [95% bootstrap CI]: " + ", ".join(
             f"{k} {_num(metrics[f'{k}_iqm'])} [{_num(metrics[f'{k}_ci_low'])}, {_num(metrics[f'{k}_ci_high'])}]"

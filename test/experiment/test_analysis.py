@@ -1,5 +1,6 @@
 """Metric formulas of slm_lab/experiment/analysis.py against hand-computed numbers."""
 
+import json
 import math
 
 import numpy as np
@@ -148,6 +149,9 @@ def test_one_session_has_no_interval_and_notes_say_why():
     headline, *rest = analysis.format_summary(t, ["strength", "stability", "consistency"])
     assert headline == "strength -1, stability 1*, consistency –*"
     assert rest == [f"* stability: {notes['stability']}", f"* consistency: {notes['consistency']}"]
+    # the same metrics read back from their JSON file, where the nan bounds are null
+    read_back = json.loads(json.dumps({k: None if isinstance(v, float) and math.isnan(v) else v for k, v in t.items()}))
+    assert analysis.format_summary(read_back, ["strength", "stability", "consistency"]) == [headline, *rest]
 
 
 def test_summary_of_a_learning_trial_shows_intervals_and_no_notes():
