@@ -56,7 +56,9 @@ def shares(stats: dict[Key, tuple], total: float) -> dict[str, float]:
     memory = _cum(stats, _in("slm_lab/agent/memory/", "update"))
     update = _cum(stats, _in("slm_lab/agent/algorithm/", "train"))
     backward = _cum(stats, _in("torch/_tensor.py", "backward"))
-    optimiser = _cum(stats, lambda f, n: "torch/optim/" in f and n in ("step", "wrapper"))
+    # the lab's own Adam / RMSprop step (net/optim_step.py) or torch's
+    optimiser = max(_cum(stats, _in("slm_lab/agent/net/optim_step.py", "optim_step")),
+                    _cum(stats, lambda f, n: "torch/optim/" in f and n in ("step", "wrapper")))
     evaluation = _cum(stats, _in("slm_lab/experiment/", "_eval_checkpoint"))
     parts = {"env step (training)": env, "acting (forward, sampling)": act, "memory update": memory,
              "update: forward, loss, Python": update - backward - optimiser, "update: backward": backward,
