@@ -26,7 +26,7 @@ import pandas as pd
 
 from slm_lab.experiment.run_data import RunDir, machine_info
 from slm_lab.lib import logger, util
-from slm_lab.spec.loader import SPEC_DIR
+from slm_lab.spec.loader import SPEC_DIR, read_spec_file
 
 log = logger.get_logger(__name__)
 FAMILIES = ("Classic control", "Box2D", "MuJoCo", "Atari", "Other")
@@ -349,12 +349,24 @@ def _remove_stale_graphs(graph_dir: Path, keep: set[str]) -> None:
             path.unlink()
 
 
+def _in_library(row: PageRow) -> bool:
+    """False for a kept row of the lab's own library whose spec is gone from its file (renamed or
+    removed): the page would list a command that no longer runs."""
+    if not row.spec_file.startswith("slm_lab/spec/"):
+        return True
+    path = SPEC_DIR / row.spec_file.removeprefix("slm_lab/spec/")
+    if path.exists() and row.spec_name in read_spec_file(path):
+        return True
+    log.info(f"benchmark: drop the row of {row.spec_name} ({row.spec_file}): no such spec in the library now")
+    return False
+
+
 def benchmark(data_dirs: list[str | Path], out: str | Path = "docs/BENCHMARKS.md",
               graph_dir: str | Path | None = None) -> list[BenchmarkRow]:
     """Collect the runs and write the page; returns its rows."""
     rows = collect(data_dirs)
     have = {(r.spec_file, r.spec_name) for r in rows}
-    kept = [k for k in read_page(Path(out)) if (k.spec_file, k.spec_name) not in have]
+    kept = [k for k in read_page(Path(out)) if (k.spec_file, k.spec_name) not in have and _in_library(k)]
     write_page(rows, out, graph_dir, kept)
     log.info(f"benchmark: {len(rows)} spec(s) from runs, {len(kept)} row(s) kept from the page → {out}")
     return rows

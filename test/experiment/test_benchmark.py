@@ -144,6 +144,20 @@ def test_rows_written_before_the_interval_column_get_a_dash_in_it(data, tmp_path
     assert len(kept.line.split(" | ")) == len(cells)
 
 
+def test_rows_of_specs_gone_from_the_library_are_dropped(tmp_path):
+    """A kept row of the lab's own library whose spec was renamed would list a command that fails."""
+    data = tmp_path / "data"
+    lib = "slm_lab/spec/benchmark/ppo/ppo_cartpole.json"
+    for name in ("ppo_cartpole", "ppo_cartpole_renamed_away"):
+        fake_run(data, name, "2026_01_01_000000", spec_file=f"/x/{lib}")
+    out = tmp_path / "B.md"
+    benchmark.benchmark([data], out)
+    page = out.read_text().replace(f"`{os.path.relpath('/x/' + lib)}`", f"`{lib}`")  # as library rows read
+    out.write_text(page)
+    rows = benchmark.benchmark([tmp_path / "none"], out)
+    assert rows == [] and "`ppo_cartpole`" in out.read_text() and "renamed_away" not in out.read_text()
+
+
 def test_no_runs_gives_a_page_that_says_so(tmp_path):
     out = tmp_path / "B.md"
     assert benchmark.benchmark([tmp_path / "missing"], out) == []
