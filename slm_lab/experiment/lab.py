@@ -91,8 +91,9 @@ def _run_new(spec_file: str | Path | dict, spec_name: str, mode: str, sets: dict
         run_dir = _create_run_dir(spec.name, data_dir)
         return Run(spec, run_dir, _search(spec, run_dir, sets, ray_address))
     if mode == "dev":  # checked first: the first-update probe builds the env and agent too
-        check_runnable(dev_spec(spec))
-        spec = fit_first_update(dev_spec(spec), spec.env.max_frame)
+        dev = dev_spec(spec)
+        check_runnable(dev)
+        spec = fit_first_update(dev, spec.env.max_frame)
     else:
         check_runnable(spec)
     spec = prepare_trackers(spec)  # a bad MLflow store stops the run here, before its folder is made

@@ -2,8 +2,9 @@
 
 A training session, the learning tests and every play without training (rigorous eval,
 `enjoy@`, `eval@`) run `Loop`. What happens around the steps (checkpoint files, eval episodes,
-the progress line, TensorBoard, a search's reports) is a `Callback`, so adding a tracker is
-adding one more callback (see slm_lab/experiment/callbacks.py).
+the progress line, the trackers, a search's reports) is a `Callback` (slm_lab/experiment/
+callbacks.py; trackers.Trackers holds TensorBoard, MLflow and W&B, so a new tracker is one
+more `Tracker` there).
 """
 
 from __future__ import annotations

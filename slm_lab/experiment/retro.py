@@ -113,7 +113,7 @@ def _trial_metrics(run_dir: RunDir, spec_name: str, record: dict) -> dict:
 
 def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
     """One row per trial: its searched values, status, error and metrics; strongest first."""
-    rows = []
+    rows, numeric = [], [*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS]
     for record in _records(run_dir, spec_name):
         if record["status"] == "running":  # the search is over: Tune stopped it before the end
             record["status"] = "stopped"
@@ -121,11 +121,11 @@ def experiment_df(run_dir: RunDir, spec_name: str) -> pd.DataFrame:
         metrics = _trial_metrics(run_dir, spec_name, record)
         values = {k: json.dumps(v) if isinstance(v, (list, dict)) else v for k, v in record["values"].items()}
         rows.append({"trial": record["trial"], **values, "status": record["status"], "error": record["error"],
-                     **{k: metrics.get(k, np.nan) for k in (*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS)}})
+                     **{k: metrics.get(k, np.nan) for k in numeric}})
     df = pd.DataFrame(rows)
     if df.empty:
         raise LabError(f"{run_dir.root}: no search trial records in info/; is it a search run?")
-    df[[*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS]] = df[[*analysis.TRIAL_METRICS, *INTERVAL_COLUMNS]].astype(float)
+    df[numeric] = df[numeric].astype(float)
     return df.sort_values("strength", ascending=False, na_position="last", kind="stable").reset_index(drop=True)
 
 
