@@ -19,6 +19,9 @@ from slm_lab.spec.validate import canonical_from_raw
 GENERATIONS = ("book", "v5")
 # what a `${var}` no spec_params list fills gets (the original asks for `-s env=... -s max_frame=...`)
 PLACEHOLDER_DEFAULTS = {"env": "CartPole-v1", "max_frame": "10000"}
+# the env of a generic file by its family, as its own usage comments name (first match wins)
+FAMILY_ENVS = (("playground", "playground/CartpoleBalance"), ("atari", "ALE/Pong-v5"),
+               ("mujoco", "HalfCheetah-v5"))
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,7 @@ class Run:
     @property
     def label(self) -> str:
         """The spec_params values of this run (what tells apart the runs of one spec)."""
-        return " ".join(f"{k}={v}" for k, v in self.sets if PLACEHOLDER_DEFAULTS.get(k) != v)
+        return " ".join(f"{k}={v}" for k, v in self.sets if placeholder_defaults(self.file).get(k) != v)
 
 
 def library_specs(root: Path) -> Iterator[tuple[Path, str, dict]]:
@@ -42,18 +45,26 @@ def library_specs(root: Path) -> Iterator[tuple[Path, str, dict]]:
                     yield path, name, raw
 
 
-def run_sets(raw: dict) -> list[dict[str, str]]:
+def placeholder_defaults(file: str | Path) -> dict[str, str]:
+    """PLACEHOLDER_DEFAULTS, the env by the file's family: a generic Atari file runs on Pong."""
+    name = Path(file).name
+    env = next((env for family, env in FAMILY_ENVS if family in name), PLACEHOLDER_DEFAULTS["env"])
+    return {**PLACEHOLDER_DEFAULTS, "env": env}
+
+
+def run_sets(raw: dict, file: str | Path) -> list[dict[str, str]]:
     """The --set pairs of each run of a spec: one per spec_params combination, and the
     defaults above for placeholders no spec_params list fills."""
     variables = {var for _, var in find_placeholders({k: v for k, v in raw.items() if k != "spec_params"})}
     fans = spec_params_sets(raw)
-    defaults = {v: PLACEHOLDER_DEFAULTS[v] for v in variables if v in PLACEHOLDER_DEFAULTS}
+    fills = placeholder_defaults(file)
+    defaults = {v: fills[v] for v in variables if v in fills}
     return [{**{k: v for k, v in defaults.items() if k not in fan}, **fan} for fan in fans]
 
 
 def runs_of(root: Path) -> Iterator[tuple[Run, Path, dict]]:
     for path, name, raw in library_specs(root):
-        for sets in run_sets(raw):
+        for sets in run_sets(raw, path):
             yield Run(path.relative_to(root).as_posix(), name, tuple(sorted(sets.items()))), path, raw
 
 

@@ -32,7 +32,8 @@ REASONS = {
         "a gymnasium.Env that wraps ViZDoom with a Box observation and a Discrete action space, "
         "named as env 'package.module:ClassName'"),
     "playground": Reason(
-        "MuJoCo Playground envs are JAX programs batched on a GPU, outside gymnasium",
+        "MuJoCo Playground envs are JAX programs (PyPI 'playground': jax, brax, mujoco-mjx) stepped "
+        "outside gymnasium, and this lab has no adapter for them",
         "a gymnasium MuJoCo v5 task such as HalfCheetah-v5 or Humanoid-v5"),
     "no_gymnasium_equivalent": Reason(
         "Roboschool and pybullet are unmaintained, and gymnasium has no task like this one (their "

@@ -47,7 +47,7 @@ def test_shared_specs_exist():
 def test_shared_spec_loads_or_cannot_run_here(path: Path, name: str):
     """Each run (one per spec_params env) loads and round-trips, or stops with a listed reason."""
     raw = _specs(path)[name]
-    for sets in run_sets(raw):
+    for sets in run_sets(raw, path):
         try:
             spec = spec_from_raw(raw, str(path), name, sets)
         except UnsupportedSpecError as err:

@@ -78,7 +78,9 @@ class SoftActorCritic(Algorithm):
         training_iter: int | None = Field(None, ge=1)  # gradient steps per training; None: num_envs
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
         target_entropy: float | Literal["auto"] = "auto"
-        log_alpha_max: float | None = None
+        # log α is clamped after each step, as the original v5 does: α in [0.0067, 7.4] by default
+        log_alpha_min: float | None = -5.0
+        log_alpha_max: float | None = 2.0
         alpha_lr: float | None = Field(None, gt=0)  # None: the actor's optimiser lr
         symlog: bool = False  # critics' loss on symlog(Q) and symlog(y) (DreamerV3 compression)
         spectral_norm: bool = False  # on each critic's penultimate Linear (net.weights), as the original v5
@@ -249,9 +251,10 @@ class SoftActorCritic(Algorithm):
         self.alpha_optim.zero_grad(set_to_none=True)
         alpha_loss.backward()
         optim_step(self.alpha_optim)
-        if self.algorithm_spec.log_alpha_max is not None:
+        low, high = self.algorithm_spec.log_alpha_min, self.algorithm_spec.log_alpha_max
+        if low is not None or high is not None:
             with torch.no_grad():
-                self.log_alpha.clamp_(max=self.algorithm_spec.log_alpha_max)
+                self.log_alpha.clamp_(low, high)
         self.alpha = self.log_alpha.detach().exp()
 
     def update_targets(self) -> None:

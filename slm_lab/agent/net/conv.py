@@ -22,7 +22,8 @@ class ConvNet(Net):
     their tensors channels-last in memory (NHWC), the layout oneDNN and cuDNN convolve fastest;
     shapes and results are unchanged. `precision` "bfloat16" runs the conv and hidden fc layers
     under torch.autocast in bfloat16; the heads, weights, gradients and optimiser state stay
-    float32. It trains about 2x faster on CPUs with AMX and on recent GPUs.
+    float32. It trains about 2x faster on CPUs with AMX and on recent GPUs; where the device has
+    no native bfloat16 the net runs float32 and says so (emulated, it would be several times slower).
     """
 
     class Spec(LayersSpec):
@@ -55,6 +56,7 @@ class ConvNet(Net):
         dims = [conv_dim, *net_spec.fc_hid_layers]
         self.fc = nn.Sequential(*net_util.fc_layers(dims, net_spec.hid_layers_activation))
         self.heads = self.build_heads(dims[-1])
+        self.bf16 = net_util.autocast_bf16(net_spec.precision, self.device, type(self).__name__)
         self.init_weights()
         self.to(self.device)
         self.conv.to(memory_format=torch.channels_last)
@@ -74,7 +76,7 @@ class ConvNet(Net):
         x = x.to(torch.float32, copy=True)  # the net's own copy, so scaling it in place is safe
         if self.net_spec.normalize:
             x.div_(255.0)
-        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.net_spec.precision == "bfloat16"):
+        with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16):
             z = self.fc(self.conv(x).flatten(1))
         return self.head_outputs(z.float(), lead)  # heads in float32: values and logits keep full precision
 

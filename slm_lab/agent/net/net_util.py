@@ -17,7 +17,10 @@ from torch import nn
 from torch.optim import lr_scheduler as lr_sched
 
 from slm_lab.agent.net.kwarg_types import coerce_kwargs
+from slm_lab.lib import logger
 from slm_lab.lib.error import LabError, did_you_mean
+
+log = logger.get_logger(__name__)
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     "relu": nn.ReLU, "selu": nn.SELU, "tanh": nn.Tanh, "sigmoid": nn.Sigmoid,
@@ -210,6 +213,27 @@ def check_init_fn(name: str | None) -> str | None:
 def get_activation(name: str | None) -> nn.Module:
     """An activation layer by case-insensitive name; None or 'none' is the identity."""
     return ACTIVATIONS[(check_activation(name) or "none").lower()]()
+
+
+def has_native_bf16(device: torch.device) -> bool:
+    """Whether `device` computes in bfloat16 natively: a GPU that supports it, or a CPU with
+    AVX-512 BF16 or AMX (oneDNN's bfloat16 kernels); elsewhere autocast emulates it, slowly."""
+    if device.type == "cuda":
+        return torch.cuda.is_bf16_supported()
+    return device.type == "cpu" and torch.ops.mkldnn._is_mkldnn_bf16_supported()
+
+
+def autocast_bf16(precision: str, device: torch.device, net_name: str) -> bool:
+    """Whether a net of `precision` runs under bfloat16 autocast on `device`; float32 with a
+    warning where bfloat16 is emulated (on a CPU with AVX2 only it runs several times slower)."""
+    if precision != "bfloat16":
+        return False
+    if has_native_bf16(device):
+        return True
+    log.warning(f"{net_name}: agent.net.precision bfloat16 needs a device that computes bfloat16 "
+                f"natively (a CPU with AVX-512 BF16 or AMX, or a recent GPU); {device} here does not: "
+                f"running float32")
+    return False
 
 
 def get_device(gpu: bool | str) -> torch.device:

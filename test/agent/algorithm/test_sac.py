@@ -75,6 +75,20 @@ def test_symlog_loss_by_hand():
     assert symlog_loss(mse, q, y, symlog=True).item() == pytest.approx(1.0, rel=1e-6)
 
 
+@pytest.mark.parametrize("bounds, start, after", [({}, -9.0, -5.0), ({}, 4.0, 2.0), ({}, 1.0, 1.0),
+                                                   ({"log_alpha_min": None, "log_alpha_max": None}, -9.0, -9.0),
+                                                   ({"log_alpha_min": -3.0, "log_alpha_max": 0.5}, 4.0, 0.5)])
+def test_log_alpha_is_clamped_after_each_step(bounds, start, after):
+    # the original v5's defaults: log α in [-5, 2] after each α step (α from 0.0067 to 7.4); a zero
+    # loss leaves log α where it was, so only the clamp moves it
+    agent = make_agent(cartpole_spec({"name": "SoftActorCritic", "action_pdtype": "Categorical", **bounds},
+                                     SAC_NET, SAC_MEMORY, max_frame=100))
+    alg = agent.algorithm
+    alg.log_alpha.data.fill_(start)
+    alg.step_alpha(alg.log_alpha.sum() * 0.0)
+    assert alg.log_alpha.item() == after and alg.alpha.item() == pytest.approx(math.exp(after))
+
+
 @pytest.mark.parametrize("alpha_lr, lr", [(None, 1e-3), (3e-5, 3e-5)])
 def test_alpha_lr_sets_the_alpha_optimiser_lr(alpha_lr, lr):
     algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "alpha_lr": alpha_lr}

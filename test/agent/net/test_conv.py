@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from slm_lab.agent.net import net_util
 from slm_lab.agent.net.conv import ConvNet, DuelingConvNet
 from slm_lab.lib.error import LabError
 
@@ -69,7 +70,8 @@ def test_conv_layers_are_channels_last_with_unchanged_results():
     assert torch.allclose(net(x), _reference_forward(net, x), atol=1e-5)
 
 
-def test_bfloat16_precision_keeps_float32_weights_outputs_and_gradients():
+def test_bfloat16_precision_keeps_float32_weights_outputs_and_gradients(monkeypatch):
+    monkeypatch.setattr(net_util, "has_native_bf16", lambda device: True)  # as on a CPU with AMX
     torch.manual_seed(0)
     net = ConvNet(spec(precision="bfloat16"), (4, 84, 84), [6, 1])
     x = torch.randint(0, 256, (8, 4, 84, 84), dtype=torch.uint8)
@@ -83,3 +85,13 @@ def test_bfloat16_precision_keeps_float32_weights_outputs_and_gradients():
     assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in net.parameters())
     with pytest.raises(ValueError, match="precision"):
         spec(precision="float16")
+
+
+def test_bfloat16_runs_float32_with_a_warning_where_the_device_emulates_it(monkeypatch, caplog):
+    # on a CPU with AVX2 only, bfloat16 autocast is emulated: a ConvNet step ran 13x slower here
+    monkeypatch.setattr(net_util, "has_native_bf16", lambda device: False)
+    torch.manual_seed(0)
+    net = ConvNet(spec(precision="bfloat16"), (4, 84, 84), 6)
+    x = torch.randint(0, 256, (3, 4, 84, 84), dtype=torch.uint8)
+    assert torch.allclose(net(x), _reference_forward(net, x), atol=1e-5)
+    assert "precision bfloat16 needs a device that computes bfloat16 natively" in caplog.text

@@ -1,0 +1,205 @@
+"""SLM Lab's SAC against Stable-Baselines3's SAC on Pendulum-v1, SB3's defaults on both sides,
+with the floor: what the same env and the same nets cost alone.
+
+SB3's SAC defaults: [256, 256] ReLU actor and twin critics, Adam 3e-4, batch 256, a 1M replay,
+100 random steps, then one gradient step per env step, polyak 0.005, γ 0.99, α tuned from 1 to
+the target entropy −dim(A). Both run on one CPU thread, seeds interleaved so that a busy machine
+slows both alike; each trained actor is then evaluated greedily (its mean action) for 10 episodes.
+
+The floor line adds two costs measured in isolation on the same thread: the env alone (the lab's
+vector env of the spec stepped with random actions) and plain-PyTorch SAC on random batches of
+the same shapes — the acting forward passes, and per gradient step the target (actor and two
+target critics), both critics' loss, backward and Adam, the actor's loss through the critics, α's
+step and the polyak update. No implementation of SAC's math on these nets does less work, so
+`peer / floor` bounds the speed-up over SB3 that any change of code, short of changing the
+arithmetic (precision, fewer FLOPs), can reach.
+
+    pip install -e '.[benchmark]'
+    python benchmarks/sac_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps 5000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
+                        wall_ratio_line)
+from cartpole_eval import evaluate
+from torch import nn
+
+ENV = "Pendulum-v1"
+SB3 = {"learning_rate": 3e-4, "buffer_size": 1_000_000, "learning_starts": 100, "batch_size": 256,
+       "tau": 0.005, "gamma": 0.99, "train_freq": 1, "gradient_steps": 1, "net_arch": [256, 256]}
+
+
+def lab_spec(steps: int) -> dict:
+    """SB3 in the lab's keys; SB3 clamps neither α nor the gradient norm."""
+    net = {"type": "MLPNet", "hid_layers": SB3["net_arch"], "hid_layers_activation": "relu",
+           "clip_grad_val": None, "loss_spec": {"name": "MSELoss"},
+           "optim_spec": {"name": "Adam", "lr": SB3["learning_rate"]},
+           "update_type": "polyak", "polyak_coef": SB3["tau"]}
+    return {
+        "name": "sac_sb3_pendulum",
+        "agent": {"name": "SoftActorCritic",
+                  "algorithm": {"name": "SoftActorCritic", "action_pdtype": "Normal", "gamma": SB3["gamma"],
+                                "training_frequency": SB3["train_freq"], "training_iter": SB3["gradient_steps"],
+                                "training_start_step": SB3["learning_starts"],
+                                "log_alpha_min": None, "log_alpha_max": None},
+                  "memory": {"name": "Replay", "batch_size": SB3["batch_size"], "max_size": SB3["buffer_size"]},
+                  "net": net},
+        "env": {"name": ENV, "num_envs": 1, "max_frame": steps},
+        "meta": {"eval_frequency": steps, "log_frequency": steps, "max_session": 1},
+    }
+
+
+def run_lab(seed: int, steps: int) -> tuple[float, float]:
+    from slm_lab.experiment.control import Session
+    from slm_lab.experiment.run_data import RunDir
+    from slm_lab.spec.validate import load_spec_dict
+
+    with tempfile.TemporaryDirectory() as tmp:
+        session = Session(load_spec_dict(lab_spec(steps)), RunDir.create("sac_sb3", tmp), 0, 0, seed=seed)
+        start = time.perf_counter()
+        session.run()
+        wall = time.perf_counter() - start
+    alg = session.agent.algorithm
+
+    @torch.no_grad()
+    def act(obs):
+        loc = alg.action_pd(torch.as_tensor(obs, dtype=torch.float32)[None]).base_dist.loc
+        return (alg.action_center + alg.action_scale * torch.tanh(loc))[0].numpy()
+
+    return wall, evaluate(act, seed, ENV)
+
+
+def run_sb3(seed: int, steps: int) -> tuple[float, float]:
+    from stable_baselines3 import SAC
+
+    kwargs = {k: v for k, v in SB3.items() if k != "net_arch"}
+    model = SAC("MlpPolicy", gym.make(ENV), policy_kwargs={"net_arch": SB3["net_arch"]},
+                seed=seed, device="cpu", verbose=0, **kwargs)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    wall = time.perf_counter() - start
+    return wall, evaluate(lambda obs: model.predict(obs, deterministic=True)[0], seed, ENV)
+
+
+def env_alone(steps: int, seed: int) -> float:
+    """Seconds for `steps` random-action steps of the lab's vector env of the spec."""
+    from slm_lab.env import make_env
+    from slm_lab.spec.validate import load_spec_dict
+
+    env = make_env(load_spec_dict(lab_spec(steps)).env, seed)
+    env.reset()
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for a in actions:
+        env.step(a[None])
+    wall = time.perf_counter() - start
+    env.close()
+    return wall
+
+
+def mlp(d_in: int, d_out: int) -> nn.Sequential:
+    h = SB3["net_arch"]
+    return nn.Sequential(nn.Linear(d_in, h[0]), nn.ReLU(), nn.Linear(h[0], h[1]), nn.ReLU(), nn.Linear(h[1], d_out))
+
+
+def nets_alone(steps: int) -> float:
+    """Seconds for `steps` acting forwards and the gradient steps after learning_starts, on random
+    batches: SAC's arithmetic on these nets with nothing around it."""
+    s_dim, a_dim, batch, gamma, tau = 3, 1, SB3["batch_size"], SB3["gamma"], SB3["tau"]
+    actor, critics = mlp(s_dim, 2 * a_dim), [mlp(s_dim + a_dim, 1) for _ in range(2)]
+    targets = [mlp(s_dim + a_dim, 1) for _ in range(2)]
+    log_alpha = torch.zeros(1, requires_grad=True)
+    lr = SB3["learning_rate"]
+    actor_opt = torch.optim.Adam(actor.parameters(), lr, fused=True)  # torch's fastest Adam on CPU
+    critic_opt = torch.optim.Adam([p for c in critics for p in c.parameters()], lr, fused=True)
+    alpha_opt = torch.optim.Adam([log_alpha], lr, fused=True)
+    critic_params = [p for c in critics for p in c.parameters()]
+    target_params = [p for t in targets for p in t.parameters()]
+
+    def sample(states):
+        loc, log_std = actor(states).chunk(2, -1)
+        pd = torch.distributions.Normal(loc, log_std.clamp(-20, 2).exp())
+        u = pd.rsample()
+        return torch.tanh(u), (pd.log_prob(u) - torch.log1p(-torch.tanh(u) ** 2 + 1e-6)).sum(-1)
+
+    def q(nets, states, actions):
+        x = torch.cat([states, actions], -1)
+        return torch.min(*(n(x).squeeze(-1) for n in nets))
+
+    def grad_step(s, a, r, s2, done):
+        alpha = log_alpha.detach().exp()
+        with torch.no_grad():
+            a2, logp2 = sample(s2)
+            y = r + gamma * (1 - done) * (q(targets, s2, a2) - alpha * logp2)
+        x = torch.cat([s, a], -1)
+        critic_loss = sum(((c(x).squeeze(-1) - y) ** 2).mean() for c in critics)
+        critic_opt.zero_grad()
+        critic_loss.backward()
+        critic_opt.step()
+        a_pi, logp = sample(s)
+        actor_loss = (alpha * logp - q(critics, s, a_pi)).mean()
+        actor_opt.zero_grad()
+        actor_loss.backward(inputs=list(actor.parameters()))
+        actor_opt.step()
+        alpha_loss = -(log_alpha.exp() * (logp.detach() - a_dim)).mean()
+        alpha_opt.zero_grad()
+        alpha_loss.backward()
+        alpha_opt.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(target_params, critic_params, tau)
+
+    obs = torch.randn(steps, 1, s_dim)
+    batches = [torch.randn(batch, d) for d in (s_dim, a_dim, 1, s_dim)]
+    s, a, r, s2 = batches[0], batches[1].tanh(), batches[2][:, 0], batches[3]
+    done = torch.zeros(batch)
+    start = time.perf_counter()
+    with torch.inference_mode():
+        for o in obs:
+            sample(o)
+    for _ in range(steps - SB3["learning_starts"]):
+        grad_step(s, a, r, s2, done)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_seed_flags(parser)
+    parser.add_argument("--steps", type=int, default=5_000, help="env steps a run")
+    add_flush_denormal_flag(parser)
+    args = parser.parse_args()
+    pin_one_thread()
+    results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
+    for seed in seed_range(args):
+        for name, fn in (("slm_lab", run_lab), ("sb3", run_sb3)):
+            if name == "sb3":
+                before_sb3(args.sb3_flush_denormal)
+            wall, ret = fn(seed, args.steps)
+            results[name].append((wall, ret))
+            print(f"{name:8s} seed {seed}: wall {wall:7.1f} s | {args.steps / wall:6.1f} steps/s | "
+                  f"eval return {ret:7.1f}", flush=True)
+    torch.set_flush_denormal(True)
+    env_s, nets_s = env_alone(args.steps, args.first_seed), nets_alone(args.steps)
+    floor = env_s + nets_s
+    print(f"{'floor':8s}        : wall {floor:7.1f} s | {args.steps / floor:6.1f} steps/s "
+          f"(env alone {env_s:.1f} s + nets alone {nets_s:.1f} s)")
+    print(f"\n{'impl':8s} {'wall s':>8s} {'steps/s':>8s} {'eval return (mean ± std)':>26s}")
+    for name, rows in results.items():
+        walls, rets = np.array(rows).T
+        print(f"{name:8s} {walls.mean():8.1f} {args.steps / walls.mean():8.1f} "
+              f"{rets.mean():17.1f} ± {rets.std():5.1f}")
+    lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
+    print(wall_ratio_line("sac", lab_walls, sb3_walls))
+    print(f"sac slm_lab / floor: {np.median(lab_walls) / floor:.2f}x; sb3 / floor: "
+          f"{np.median(sb3_walls) / floor:.2f}x (the most any same-arithmetic SAC can gain over sb3)")
+
+
+if __name__ == "__main__":
+    main()
