@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
@@ -44,3 +44,42 @@ def wall_ratio_line(label: str, lab_walls: Sequence[float], peer_walls: Sequence
     per_seed = np.asarray(peer_walls) / np.asarray(lab_walls)
     return (f"{label} wall-time ratio {peer} / slm_lab: {np.mean(peer_walls) / np.mean(lab_walls):.2f}x "
             f"(per seed {', '.join(f'{r:.2f}' for r in per_seed)}; median {np.median(per_seed):.2f}x)")
+
+
+def timed_session(spec, seed: int):
+    """One lab session of `spec` (a Spec or a spec dict) in a throwaway folder: (wall s, session)."""
+    import tempfile
+    import time
+
+    from slm_lab.experiment.control import Session
+    from slm_lab.experiment.run_data import RunDir
+    from slm_lab.spec.validate import load_spec_dict
+
+    spec = load_spec_dict(spec) if isinstance(spec, dict) else spec
+    with tempfile.TemporaryDirectory() as tmp:
+        session = Session(spec, RunDir.create(spec.name, tmp), 0, 0, seed=seed)
+        start = time.perf_counter()
+        session.run()
+        return time.perf_counter() - start, session
+
+
+def run_sides(args: argparse.Namespace, sides: Sequence[tuple[str, Callable]], steps: int) -> dict[str, list]:
+    """Each side's (wall, eval return) per seed, `fn(seed, steps)`, seeds interleaved so that a
+    busy machine slows every side alike."""
+    results: dict[str, list[tuple[float, float]]] = {name: [] for name, _ in sides}
+    for seed in seed_range(args):
+        for name, fn in sides:
+            if name == "sb3":
+                before_sb3(args.sb3_flush_denormal)
+            wall, ret = fn(seed, steps)
+            results[name].append((wall, ret))
+            print(f"{name:8s} seed {seed}: wall {wall:7.1f} s | {steps / wall:7.1f} steps/s | "
+                  f"eval return {ret:7.1f}", flush=True)
+    return results
+
+
+def print_sides(results: dict[str, list], steps: int) -> None:
+    print(f"\n{'impl':8s} {'wall s':>8s} {'steps/s':>8s} {'eval return (mean ± std)':>26s}")
+    for name, rows in results.items():
+        walls, rets = np.array(rows).T
+        print(f"{name:8s} {walls.mean():8.1f} {steps / walls.mean():8.1f} {rets.mean():17.1f} ± {rets.std():5.1f}")

@@ -11,14 +11,11 @@ agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an option
 from __future__ import annotations
 
 import argparse
-import tempfile
-import time
 
 import gymnasium as gym
-import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
-                        wall_ratio_line)
+from bench_util import (add_flush_denormal_flag, add_seed_flags, pin_one_thread, print_sides, run_sides,
+                        timed_session, wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
@@ -50,15 +47,7 @@ def lab_spec(steps: int) -> dict:
 
 
 def run_lab(seed: int, steps: int) -> tuple[float, float]:
-    from slm_lab.experiment.control import Session
-    from slm_lab.experiment.run_data import RunDir
-    from slm_lab.spec.validate import load_spec_dict
-
-    with tempfile.TemporaryDirectory() as tmp:
-        session = Session(load_spec_dict(lab_spec(steps)), RunDir.create("dqn_zoo", tmp), 0, 0, seed=seed)
-        start = time.perf_counter()
-        session.run()
-        wall = time.perf_counter() - start
+    wall, session = timed_session(lab_spec(steps), seed)
     net = session.agent.algorithm.net
 
     @torch.no_grad()
@@ -84,20 +73,8 @@ def main() -> None:
     add_flush_denormal_flag(parser)
     args = parser.parse_args()
     pin_one_thread()
-    results: dict[str, list[tuple[float, float]]] = {"slm_lab": [], "sb3": []}
-    for seed in seed_range(args):
-        for name, fn in (("slm_lab", run_lab), ("sb3", run_sb3)):
-            if name == "sb3":
-                before_sb3(args.sb3_flush_denormal)
-            wall, ret = fn(seed, args.steps)
-            results[name].append((wall, ret))
-            print(f"{name:8s} seed {seed}: wall {wall:7.1f} s | {args.steps / wall:7.0f} steps/s | "
-                  f"eval return {ret:6.1f}", flush=True)
-    print(f"\n{'impl':8s} {'wall s':>8s} {'steps/s':>8s} {'eval return (mean ± std)':>26s}")
-    for name, rows in results.items():
-        walls, rets = np.array(rows).T
-        print(f"{name:8s} {walls.mean():8.1f} {args.steps / walls.mean():8.0f} "
-              f"{rets.mean():17.1f} ± {rets.std():5.1f}")
+    results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
+    print_sides(results, args.steps)
     print(wall_ratio_line("dqn", [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]))
 
 

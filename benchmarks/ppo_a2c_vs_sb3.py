@@ -20,13 +20,11 @@ Stable-Baselines3 is an optional extra:
 from __future__ import annotations
 
 import argparse
-import tempfile
-import time
 
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range,
+from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range, timed_session,
                         wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
 from plain_torch import run_plain
@@ -55,15 +53,7 @@ def lab_spec(algo: str, steps: int):
 
 
 def run_lab(algo: str, seed: int, steps: int) -> tuple[float, float]:
-    from slm_lab.experiment.control import Session
-    from slm_lab.experiment.run_data import RunDir
-
-    spec = lab_spec(algo, steps)
-    with tempfile.TemporaryDirectory() as tmp:
-        session = Session(spec, RunDir.create(spec.name, tmp), 0, 0, seed=seed)
-        start = time.perf_counter()
-        session.run()
-        wall = time.perf_counter() - start
+    wall, session = timed_session(lab_spec(algo, steps), seed)
     net = session.agent.algorithm.net  # the actor: logits of the Categorical policy
 
     @torch.no_grad()
