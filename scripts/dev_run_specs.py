@@ -167,6 +167,8 @@ def main() -> None:
     parser.add_argument("-j", "--jobs", type=int, default=1, help="runs at a time")
     parser.add_argument("--dev-frames", type=int, default=None,
                         help="dev mode's frame cap (the lab's: 10k), still grown to the first update")
+    parser.add_argument("--start", type=int, default=0,
+                        help="skip the first N runs of the ordered list (go on with a pass that was stopped)")
     parser.add_argument("--atari-only", action="store_true", help="only the runs that play Atari")
     parser.add_argument("--variants", choices=("run", "build"), default="run",
                         help="spec_params variants after a spec's first: dev-run each, or build each")
@@ -174,7 +176,8 @@ def main() -> None:
     runs = spec_runs([str(Path(p).resolve()) for p in args.paths], args.only)
     if args.atari_only:
         runs = [run for run in runs if _is_atari(read_spec_file(run[0])[run[1]], run[2])]
-    seen: set[tuple[str, str]] = set()
+    seen: set[tuple[str, str]] = {run[:2] for run in runs[:args.start]}  # variants after those are builds
+    runs = runs[args.start:]
     with tempfile.TemporaryDirectory() as logs:
         runner = Runner(args.jobs, args.timeout, logs, args.dev_frames)
         for run in runs:
