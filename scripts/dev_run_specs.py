@@ -3,7 +3,7 @@
 Each run is its own child process, forked from this one once the lab is imported (a run costs
 its work, not the 4 s of imports), in its own process group so a crash or hang (killed at
 --timeout, with any workers it spawned) cannot stop the others; each gets its share of the CPUs
-as torch threads. Atari runs go last (each takes minutes). `${env}` and `${max_frame}` are
+as torch threads. Atari runs go last. `${env}` and `${max_frame}` are
 filled as the library test fills them (spec/survey.py: one run per spec_params env). Run
 folders go under ./data, as the lab's own runs do. Outcomes:
 
@@ -31,10 +31,12 @@ import traceback
 from pathlib import Path
 
 from slm_lab import cli
-from slm_lab.experiment import lab
-from slm_lab.lib.error import LabError
 from slm_lab.env import make_env
+from slm_lab.env.base import ensure_registered
+from slm_lab.env.wrappers import is_atari
+from slm_lab.experiment import lab
 from slm_lab.experiment.preflight import check_runnable
+from slm_lab.lib.error import LabError
 from slm_lab.spec.loader import read_spec_file
 from slm_lab.spec.survey import run_sets
 from slm_lab.spec.validate import load_spec
@@ -42,8 +44,9 @@ from slm_lab.spec.validate import load_spec
 BUILD_STEPS = 100
 
 
-def spec_runs(paths: list[str], only: str | None) -> list[tuple[str, str, dict]]:
-    """(file, spec name, --set pairs) of every run of the files, folders searched for specs."""
+def spec_runs(paths: list[str], only: str | None, atari_only: bool = False) -> list[tuple[str, str, dict]]:
+    """(file, spec name, --set pairs) of every run of the files, folders searched for specs;
+    the Atari runs last (each takes minutes: a conv net's update), or alone with `atari_only`."""
     files = []
     for p in map(Path, paths):
         files += sorted(f for f in p.rglob("*") if f.suffix in (".json", ".yaml")) if p.is_dir() else [p]
@@ -51,15 +54,17 @@ def spec_runs(paths: list[str], only: str | None) -> list[tuple[str, str, dict]]
     for f in (f.resolve() for f in files if not f.name.startswith("_")):
         for name, raw in read_spec_file(f).items():
             if only is None or only in name:
-                runs += [(str(f), name, sets) for sets in run_sets(raw, f)]
-    return sorted(runs, key=lambda run: _is_atari(read_spec_file(run[0])[run[1]], run[2]))
+                runs += [(_plays_atari(raw, sets), (str(f), name, sets)) for sets in run_sets(raw, f)]
+    runs.sort(key=lambda r: r[0])  # stable: each group keeps the files' order
+    return [run for atari, run in runs if atari or not atari_only]
 
 
-def _is_atari(raw: dict, sets: dict) -> bool:
-    """Whether the run plays Atari: those runs go last, as each takes minutes (a conv net's update)."""
+def _plays_atari(raw: dict, sets: dict) -> bool:
     envs = raw.get("env", [])
-    names = [e.get("name", "") for e in (envs if isinstance(envs, list) else [envs])] + [sets.get("env", "")]
-    return any("NoFrameskip" in str(n) or "ALE/" in str(n) for n in names)
+    names = [str(e.get("name", "")) for e in (envs if isinstance(envs, list) else [envs])] + [sets.get("env", "")]
+    for name in names:
+        ensure_registered(name)
+    return any(is_atari(name) for name in names)
 
 
 def dev_run(spec_file: str, spec_name: str, sets: dict) -> None:
@@ -72,12 +77,8 @@ def dev_run(spec_file: str, spec_name: str, sets: dict) -> None:
 def build_run(spec_file: str, spec_name: str, sets: dict) -> None:
     """Load the variant, build its env (one sub-env: the id is what varies) and agent, and step
     its env at random."""
-    try:
-        spec = load_spec(spec_file, spec_name, {**sets, "env.num_envs": "1"})
-        check_runnable(spec)
-    except LabError as err:
-        print(f"slm-lab: error: {err}", file=sys.stderr)
-        raise SystemExit(err.exit_code) from err
+    spec = load_spec(spec_file, spec_name, {**sets, "env.num_envs": "1"})
+    check_runnable(spec)
     env = make_env(spec.env, seed=0)
     env.reset()
     for _ in range(BUILD_STEPS):
@@ -96,8 +97,11 @@ def _child(job, run: tuple, log: str, threads: int, dev_frames: int | None) -> N
     code = 0
     try:
         job(*run)
-    except SystemExit as err:
+    except SystemExit as err:  # the CLI's exit, after its one line for a LabError
         code = err.code if isinstance(err.code, int) else int(err.code is not None)
+    except LabError as err:  # a build's, printed as the CLI prints it
+        print(f"slm-lab: error: {err}", file=sys.stderr)
+        code = err.exit_code
     except BaseException:
         traceback.print_exc()
         code = 1
@@ -173,9 +177,7 @@ def main() -> None:
     parser.add_argument("--variants", choices=("run", "build"), default="run",
                         help="spec_params variants after a spec's first: dev-run each, or build each")
     args = parser.parse_args()
-    runs = spec_runs([str(Path(p).resolve()) for p in args.paths], args.only)
-    if args.atari_only:
-        runs = [run for run in runs if _is_atari(read_spec_file(run[0])[run[1]], run[2])]
+    runs = spec_runs([str(Path(p).resolve()) for p in args.paths], args.only, args.atari_only)
     seen: set[tuple[str, str]] = {run[:2] for run in runs[:args.start]}  # variants after those are builds
     runs = runs[args.start:]
     with tempfile.TemporaryDirectory() as logs:
