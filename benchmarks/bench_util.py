@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -48,9 +50,6 @@ def wall_ratio_line(label: str, lab_walls: Sequence[float], peer_walls: Sequence
 
 def timed_session(spec, seed: int):
     """One lab session of `spec` (a Spec or a spec dict) in a throwaway folder: (wall s, session)."""
-    import tempfile
-    import time
-
     from slm_lab.experiment.control import Session
     from slm_lab.experiment.run_data import RunDir
     from slm_lab.spec.validate import load_spec_dict

@@ -1,4 +1,4 @@
-"""The evaluation protocol both sides of the CartPole benchmarks share."""
+"""The evaluation protocol both sides of the CartPole and Pendulum benchmarks share."""
 
 from __future__ import annotations
 
@@ -25,9 +25,15 @@ def evaluate(act: Callable[[np.ndarray], int], seed: int, env_id: str = "CartPol
     return float(np.mean(returns))
 
 
-def learn_sb3(model, steps: int, seed: int) -> tuple[float, float]:
+def learn_sb3(model, steps: int, seed: int, env_id: str = "CartPole-v1") -> tuple[float, float]:
     """Wall time of a Stable-Baselines3 model's `learn`, and its greedy evaluation return."""
     start = time.perf_counter()
     model.learn(total_timesteps=steps)
     wall = time.perf_counter() - start
-    return wall, evaluate(lambda obs: int(model.predict(obs, deterministic=True)[0]), seed)
+    discrete = isinstance(model.action_space, gym.spaces.Discrete)
+
+    def act(obs):
+        action = model.predict(obs, deterministic=True)[0]
+        return int(action) if discrete else action
+
+    return wall, evaluate(act, seed, env_id)

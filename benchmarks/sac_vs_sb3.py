@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from bench_util import (add_flush_denormal_flag, add_seed_flags, pin_one_thread, print_sides, run_sides,
                         timed_session, wall_ratio_line)
-from cartpole_eval import evaluate
+from cartpole_eval import evaluate, learn_sb3
 from torch import nn
 
 ENV = "Pendulum-v1"
@@ -74,10 +74,7 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
     kwargs = {k: v for k, v in SB3.items() if k != "net_arch"}
     model = SAC("MlpPolicy", gym.make(ENV), policy_kwargs={"net_arch": SB3["net_arch"]},
                 seed=seed, device="cpu", verbose=0, **kwargs)
-    start = time.perf_counter()
-    model.learn(total_timesteps=steps)
-    wall = time.perf_counter() - start
-    return wall, evaluate(lambda obs: model.predict(obs, deterministic=True)[0], seed, ENV)
+    return learn_sb3(model, steps, seed, ENV)
 
 
 def env_alone(steps: int, seed: int) -> float:
