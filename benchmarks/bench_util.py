@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
+from torch import nn
 
 
 def pin_one_thread() -> None:
@@ -82,3 +83,50 @@ def print_sides(results: dict[str, list], steps: int) -> None:
     for name, rows in results.items():
         walls, rets = np.array(rows).T
         print(f"{name:8s} {walls.mean():8.1f} {steps / walls.mean():8.1f} {rets.mean():17.1f} ± {rets.std():5.1f}")
+
+
+def mlp(d_in: int, hidden: Sequence[int], d_out: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """A plain MLP, as the floors and the plain-PyTorch side build their nets."""
+    layers, n = [], d_in
+    for width in hidden:
+        layers += [nn.Linear(n, width), activation()]
+        n = width
+    return nn.Sequential(*layers, nn.Linear(n, d_out))
+
+
+def optim_step(optim: torch.optim.Optimizer, params: list[nn.Parameter], loss: torch.Tensor,
+               max_norm: float | None = None) -> None:
+    """zero-grad, backward, optional gradient-norm clip and step, as a hand-written loop does them."""
+    optim.zero_grad()
+    loss.backward()
+    if max_norm is not None:
+        nn.utils.clip_grad_norm_(params, max_norm)
+    optim.step()
+
+
+def env_alone(env_spec: dict, vec_steps: int, seed: int) -> float:
+    """Seconds for `vec_steps` random-action steps of the gymnasium vector env the lab builds for
+    `env_spec` (its wrappers included, the lab's own bookkeeping around it not): the env's part of
+    a floor. The actions are drawn before the clock starts."""
+    from slm_lab.env import make_env
+    from slm_lab.spec.sections import EnvSpec
+
+    vec = make_env(EnvSpec(**env_spec), seed).u_env
+    vec.reset(seed=seed)
+    actions = [vec.action_space.sample() for _ in range(vec_steps)]
+    start = time.perf_counter()
+    for a in actions:
+        vec.step(a)
+    wall = time.perf_counter() - start
+    vec.close()
+    return wall
+
+
+def floor_line(label: str, env_s: float, nets_s: float, lab_walls: Sequence[float], peer_walls: Sequence[float],
+               peer: str = "sb3") -> str:
+    """The floor (env alone + nets alone, each measured in isolation) beside the medians of both
+    sides: peer / floor bounds what any implementation of the same arithmetic can gain over the peer."""
+    floor = env_s + nets_s
+    return (f"{label} floor {floor:.1f} s (env alone {env_s:.1f} s + nets alone {nets_s:.1f} s); "
+            f"slm_lab / floor {np.median(lab_walls) / floor:.2f}x, {peer} / floor {np.median(peer_walls) / floor:.2f}x "
+            f"(the most any same-arithmetic {label} can gain over {peer})")

@@ -2,7 +2,13 @@
 
 The hyperparameters are rl-zoo3's tuned set for DQN on CartPole-v1 (hyperparams/dqn.yml). Both
 run on one CPU thread, seeds interleaved so that a busy machine slows both alike; each trained
-agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an optional extra:
+agent is then evaluated greedily for 10 episodes.
+
+The floor line adds two costs measured in isolation on the same thread: the env alone (the lab's
+vector env of the spec stepped with random actions) and plain-PyTorch DQN on random batches of
+the same shapes: a greedy forward for each step that does not explore (SB3 skips the net on random
+actions), and per gradient step the target net's max, the Huber loss, backward, the norm clip and
+Adam, plus the target copies. Stable-Baselines3 is an optional extra:
 
     pip install -e '.[benchmark]'
     python benchmarks/dqn_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps 50000]
@@ -11,11 +17,14 @@ agent is then evaluated greedily for 10 episodes. Stable-Baselines3 is an option
 from __future__ import annotations
 
 import argparse
+import time
 
 import gymnasium as gym
+import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, pin_one_thread, print_sides, run_sides,
-                        timed_session, wall_ratio_line)
+from bench_util import (add_flush_denormal_flag, add_seed_flags, env_alone, floor_line, mlp, optim_step,
+                        pin_one_thread, print_sides, run_sides, timed_session, wall_ratio_line)
+from torch.nn import functional as F
 from cartpole_eval import evaluate, learn_sb3
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
@@ -45,7 +54,6 @@ def lab_spec(steps: int) -> dict:
     }
 
 
-
 def run_lab(seed: int, steps: int) -> tuple[float, float]:
     wall, session = timed_session(lab_spec(steps), seed)
     net = session.agent.algorithm.net
@@ -66,6 +74,40 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
     return learn_sb3(model, steps, seed)
 
 
+def greedy_steps(steps: int) -> int:
+    """Expected steps that act through the net: after learning_starts, 1 − ε of them, ε decaying
+    linearly from 1 to its final value over exploration_fraction of the run (SB3's schedule)."""
+    t = np.arange(ZOO["learning_starts"], steps)
+    eps = np.maximum(1 - t / (ZOO["exploration_fraction"] * steps) * (1 - ZOO["exploration_final_eps"]),
+                     ZOO["exploration_final_eps"])
+    return int((1 - eps).sum())
+
+
+def nets_alone(steps: int) -> float:
+    """Seconds for the acting forwards and the gradient steps of `steps` env steps on random
+    batches: DQN's arithmetic on these nets with nothing around it."""
+    q, target = mlp(4, ZOO["net_arch"], 2), mlp(4, ZOO["net_arch"], 2)
+    params, target_params = list(q.parameters()), list(target.parameters())
+    optim = torch.optim.Adam(params, ZOO["learning_rate"], fused=True)  # torch's fastest Adam on CPU
+    b = ZOO["batch_size"]
+    s, s2, a, r = torch.randn(b, 4), torch.randn(b, 4), torch.randint(2, (b, 1)), torch.ones(b)
+    not_done = torch.ones(b)
+    obs = torch.randn(greedy_steps(steps), 1, 4)
+    updates = (steps - ZOO["learning_starts"]) // ZOO["train_freq"] * ZOO["gradient_steps"]
+    start = time.perf_counter()
+    with torch.inference_mode():
+        for o in obs:
+            q(o).argmax()
+    for _ in range(updates):
+        with torch.no_grad():
+            y = r + ZOO["gamma"] * not_done * target(s2).max(-1).values
+        optim_step(optim, params, F.smooth_l1_loss(q(s).gather(1, a).squeeze(1), y), max_norm=10.0)
+    with torch.no_grad():
+        for _ in range(steps // ZOO["target_update_interval"]):
+            torch._foreach_copy_(target_params, params)
+    return time.perf_counter() - start
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_seed_flags(parser)
@@ -74,8 +116,13 @@ def main() -> None:
     args = parser.parse_args()
     pin_one_thread()
     results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
+    torch.set_flush_denormal(True)
+    env_s = env_alone(lab_spec(args.steps)["env"], args.steps, args.first_seed)
+    nets_s = nets_alone(args.steps)
     print_sides(results, args.steps)
-    print(wall_ratio_line("dqn", [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]))
+    lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
+    print(wall_ratio_line("dqn", lab_walls, sb3_walls))
+    print(floor_line("dqn", env_s, nets_s, lab_walls, sb3_walls))
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import bench_util
 import gymnasium as gym
 import numpy as np
 import torch
@@ -25,7 +26,7 @@ ENV, NUM_ENVS, MAX_GRAD_NORM, VF_COEF = "CartPole-v1", 8, 0.5, 0.5
 
 
 def mlp(out_dim: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(4, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, out_dim))
+    return bench_util.mlp(4, [64, 64], out_dim, nn.Tanh)
 
 
 @dataclass
@@ -91,13 +92,6 @@ def gae(buf: Rollout, v: torch.Tensor, next_v: torch.Tensor, gamma: float, lam: 
     return advs
 
 
-def step(optim: torch.optim.Optimizer, params: list[nn.Parameter], loss: torch.Tensor) -> None:
-    optim.zero_grad()
-    loss.backward()
-    nn.utils.clip_grad_norm_(params, MAX_GRAD_NORM)
-    optim.step()
-
-
 def run_a2c(seed: int, steps: int) -> nn.Module:
     """SB3's A2C defaults with ent_coef 0: 5-step returns, RMSprop lr 7e-4 (alpha 0.99, eps 1e-5)."""
     actor, critic = mlp(2), mlp(1)
@@ -111,7 +105,7 @@ def run_a2c(seed: int, steps: int) -> nn.Module:
             v_targets = nstep_returns(buf, critic(buf.final_obs).squeeze(-1), 0.99)
         log_probs = torch.distributions.Categorical(logits=actor(buf.obs)).log_prob(buf.actions)
         policy_loss = -(log_probs * (v_targets - v).detach()).mean()
-        step(optim, params, policy_loss + VF_COEF * (v_targets - v).pow(2).mean())
+        bench_util.optim_step(optim, params, policy_loss + VF_COEF * (v_targets - v).pow(2).mean(), MAX_GRAD_NORM)
     return actor
 
 
@@ -138,7 +132,7 @@ def run_ppo(seed: int, steps: int) -> nn.Module:
             ratio = (pd.log_prob(actions) - old_log_probs).exp()
             policy_loss = -torch.min(ratio * norm_advs, ratio.clamp(1 - clip, 1 + clip) * norm_advs).mean()
             value_loss = (critic(obs).squeeze(-1) - v_targets).pow(2).mean()
-            step(optim, params, policy_loss + VF_COEF * value_loss)
+            bench_util.optim_step(optim, params, policy_loss + VF_COEF * value_loss, MAX_GRAD_NORM)
     return actor
 
 

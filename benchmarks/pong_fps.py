@@ -13,7 +13,12 @@ One run reports, on PongNoFrameskip-v4 with N envs (default 8):
   normalisation, and the specs' CNN (conv 32×8/4, 64×4/2, 32×3/1, fc 512, shared by actor and
   critic, orthogonal init, pixels / 255) as an SB3 features extractor. With --bf16 the lab also
   trains with the specs' ConvNet in bfloat16 autocast (`agent.net.precision`), row lab_bf16: SB3
-  has no such option.
+  has no such option;
+- floor: frames per second of the env alone (the env row above) plus the nets alone: the specs'
+  ConvNet as plain PyTorch on random uint8 batches of the same shapes, one acting forward and
+  sample per vector step and every update step of the run (PPO: epochs × minibatches of each
+  rollout; A2C: one step on each rollout), forward, loss, backward, the norm clip and the
+  spec's optimiser. Each side's fps / floor fps is how far it stays under that ceiling.
 "frames" are agent steps × envs on both sides (the emulator runs 4× as many). Training FPS is
 measured after a warm-up (the first tenth of the budget, whole rollouts): from the lab's log
 checkpoint at the end of the warm-up to its last one, and for SB3 from the rollout that starts
@@ -83,34 +88,97 @@ def lab_train_fps(book: Path, algo: str, frames: int, num_envs: int, seed: int, 
     return {"frames": int(f1), "fps": (f1 - f0) / (w1 - w0), "wall_s": total}
 
 
+def conv_trunk(conv_layers: list[list[int]], fc_layers: list[int], obs_shape: tuple[int, ...]):
+    """The specs' ConvNet trunk in plain PyTorch: (conv part, fc part, width of its output)."""
+    from torch import nn
+
+    layers, c = [], obs_shape[0]
+    for out, kernel, stride, padding, dilation in conv_layers:
+        layers += [nn.Conv2d(c, out, kernel, stride, padding, dilation), nn.ReLU()]
+        c = out
+    cnn = nn.Sequential(*layers, nn.Flatten())
+    with torch.no_grad():
+        n = cnn(torch.zeros(1, *obs_shape)).shape[1]
+    fc = []
+    for width in fc_layers:
+        fc += [nn.Linear(n, width), nn.ReLU()]
+        n = width
+    return cnn, nn.Sequential(*fc), n
+
+
 class BookCNN:
     """The specs' ConvNet trunk as an SB3 features extractor (made lazily: SB3 is optional)."""
 
     @staticmethod
     def make(conv_layers: list[list[int]], fc_layers: list[int]):
         from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-        from torch import nn
 
         class Extractor(BaseFeaturesExtractor):
             def __init__(self, observation_space):
-                layers, c = [], observation_space.shape[0]
-                for out, kernel, stride, padding, dilation in conv_layers:
-                    layers += [nn.Conv2d(c, out, kernel, stride, padding, dilation), nn.ReLU()]
-                    c = out
-                cnn = nn.Sequential(*layers, nn.Flatten())
-                with torch.no_grad():
-                    n_flat = cnn(torch.zeros(1, *observation_space.shape)).shape[1]
-                super().__init__(observation_space, fc_layers[-1] if fc_layers else n_flat)
-                fc, n = [], n_flat
-                for width in fc_layers:
-                    fc += [nn.Linear(n, width), nn.ReLU()]
-                    n = width
-                self.cnn, self.linear = cnn, nn.Sequential(*fc)
+                cnn, linear, width = conv_trunk(conv_layers, fc_layers, observation_space.shape)
+                super().__init__(observation_space, width)
+                self.cnn, self.linear = cnn, linear
 
             def forward(self, obs):
                 return self.linear(self.cnn(obs))
 
         return Extractor
+
+
+def spec_optim(net) -> dict:
+    """The optimiser spec of a shared actor-critic net, as a dict."""
+    return dict(net.actor_optim_spec if not net.use_same_optim and net.actor_optim_spec else net.optim_spec)
+
+
+def nets_alone(spec, n_actions: int, obs_shape: tuple[int, ...]) -> float:
+    """Seconds for the acting passes and the update steps of the spec's run (spec.env.max_frame
+    frames) of its shared ConvNet on random uint8 states: its arithmetic with nothing around it."""
+    from bench_util import optim_step
+    from torch import nn
+
+    a, net, n_envs = spec.agent.algorithm, spec.agent.net, spec.env.num_envs
+    cnn, fc, width = conv_trunk(net.conv_hid_layers, net.fc_hid_layers, obs_shape)
+    body, pi, v = nn.Sequential(cnn, fc), nn.Linear(width, n_actions), nn.Linear(width, 1)
+    params = [*body.parameters(), *pi.parameters(), *v.parameters()]
+    optim_kwargs = dict(spec_optim(net))
+    optim = getattr(torch.optim, optim_kwargs.pop("name"))(params, **optim_kwargs)
+    ppo, per_round = spec.agent.name == "PPO", rollout_frames(spec)
+    batch = a.minibatch_size if ppo else per_round
+    steps_per_round = a.training_epoch * (per_round // batch) if ppo else 1
+    states = torch.randint(256, (per_round, *obs_shape), dtype=torch.uint8)
+    acts, advs, returns = torch.randint(n_actions, (batch,)), torch.randn(batch), torch.randn(batch)
+
+    def heads(x):
+        h = body(x.float() / 255)
+        return torch.distributions.Categorical(logits=pi(h)), v(h).squeeze(-1)
+
+    start = time.perf_counter()
+    for _ in range(spec.env.max_frame // per_round):
+        with torch.no_grad():
+            for t in range(per_round // n_envs):
+                pd, _ = heads(states[t * n_envs:(t + 1) * n_envs])
+                pd.log_prob(pd.sample())
+        for i in range(steps_per_round):
+            pd, values = heads(states[i % (per_round // batch) * batch:][:batch])
+            log_probs = pd.log_prob(acts)
+            if ppo:
+                ratio = (log_probs - log_probs.detach()).exp()
+                clip = a.clip_eps_spec.start_val
+                policy_loss = -torch.min(ratio * advs, ratio.clamp(1 - clip, 1 + clip) * advs).mean()
+            else:
+                policy_loss = -(log_probs * advs).mean()
+            loss = (policy_loss - a.entropy_coef_spec.start_val * pd.entropy().mean()
+                    + a.val_loss_coef * (values - returns).pow(2).mean())
+            optim_step(optim, params, loss, net.clip_grad_val)
+    return time.perf_counter() - start
+
+
+def floor_fps(book: Path, algo: str, frames: int, num_envs: int, env_fps_: float, sets: dict[str, str]) -> dict:
+    """Frames per second of the env alone (at `env_fps_`) plus the nets alone over the run's frames."""
+    spec, _ = lab_spec(book, algo, frames, num_envs, False, sets)
+    nets_s = nets_alone(spec, 6, (4, 84, 84))  # Pong: 6 actions, 4 stacked 84×84 frames
+    wall = spec.env.max_frame / env_fps_ + nets_s
+    return {"frames": spec.env.max_frame, "fps": spec.env.max_frame / wall, "wall_s": wall}
 
 
 def sb3_env(num_envs: int, seed: int):
@@ -142,8 +210,7 @@ def sb3_model(algo: str, spec, seed: int, gpu: bool):
     from stable_baselines3 import A2C, PPO
 
     a, net = spec.agent.algorithm, spec.agent.net
-    optim = net.actor_optim_spec if not net.use_same_optim and net.actor_optim_spec else net.optim_spec
-    optim = dict(optim) if not isinstance(optim, dict) else optim
+    optim = spec_optim(net)
     policy_kwargs = {"features_extractor_class": BookCNN.make(net.conv_hid_layers, net.fc_hid_layers),
                      "net_arch": [], "ortho_init": net.init_fn == "orthogonal_"}
     common = {"gamma": a.gamma, "gae_lambda": a.lam if a.lam is not None else 1.0,
@@ -229,6 +296,9 @@ def main() -> None:
         if not args.no_sb3:
             report("env", "sb3", sb3_env_fps(args.num_envs, args.env_steps, args.seed))
         for algo in args.algos:
+            torch.set_flush_denormal(True)
+            report(f"{algo} train", "floor", floor_fps(args.book_specs, algo, args.frames, args.num_envs,
+                                                        lab_env["fps"], sets))
             for impl, lab_sets in labs.items():
                 report(f"{algo} train", impl, lab_train_fps(args.book_specs, algo, args.frames, args.num_envs,
                                                             args.seed, args.gpu, lab_sets))
@@ -238,12 +308,13 @@ def main() -> None:
                                                              args.seed, args.gpu, sets))
     print(f"\n{ENV}, {args.num_envs} envs, {'CUDA' if args.gpu else 'CPU'}, 1 torch thread, "
           f"{'median of ' + str(args.repeats) if args.repeats > 1 else 'one run'}\n"
-          f"{'':10s}" + "".join(f"{i + ' fps':>15s}" for i in [*labs, "sb3"])
-          + "".join(f"{i + ' / sb3':>16s}" for i in labs))
+          f"{'':10s}" + "".join(f"{i + ' fps':>15s}" for i in [*labs, "sb3", "floor"])
+          + "".join(f"{i + ' / sb3':>16s}" for i in labs) + "".join(f"{'floor / ' + i:>16s}" for i in [*labs, "sb3"]))
     for what, by_impl in fps.items():
-        med = {i: float(np.median(by_impl[i])) if i in by_impl else float("nan") for i in [*labs, "sb3"]}
+        med = {i: float(np.median(by_impl[i])) if i in by_impl else float("nan") for i in [*labs, "sb3", "floor"]}
         print(f"{what:10s}" + "".join(f"{v:15.1f}" for v in med.values())
-              + "".join(f"{med[i] / med['sb3']:15.2f}x" for i in labs))
+              + "".join(f"{med[i] / med['sb3']:15.2f}x" for i in labs)
+              + "".join(f"{med['floor'] / med[i]:15.2f}x" for i in [*labs, "sb3"]))
 
 
 if __name__ == "__main__":

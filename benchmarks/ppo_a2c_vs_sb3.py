@@ -11,6 +11,10 @@ Both run on one CPU thread, seeds interleaved so that a busy machine slows both 
 agent is then evaluated DETERMINISTICALLY (argmax action) for 10 episodes on fresh, seeded envs.
 `--plain` adds a third side, the same algorithms as a plain CleanRL-style PyTorch loop
 (benchmarks/plain_torch.py): the speed this machine gives a hand-written loop over the same env.
+The floor line adds two costs measured in isolation on the same thread: the env alone (the lab's
+8-env vector env stepped with random actions) and the nets alone on random batches of the same
+shapes (the acting forward and sample of each step; per rollout the critic on its states and
+successors and every update step: forwards, loss, backward, the norm clip, the optimiser).
 Stable-Baselines3 is an optional extra:
 
     pip install -e '.[benchmark]'
@@ -20,20 +24,22 @@ Stable-Baselines3 is an optional extra:
 from __future__ import annotations
 
 import argparse
+import time
 
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, pin_one_thread, seed_range, timed_session,
-                        wall_ratio_line)
+from bench_util import (add_flush_denormal_flag, add_seed_flags, before_sb3, env_alone, floor_line, optim_step,
+                        pin_one_thread, seed_range, timed_session, wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
-from plain_torch import run_plain
+from plain_torch import MAX_GRAD_NORM, NUM_ENVS, VF_COEF, mlp, run_plain
 
 ENV = "CartPole-v1"
 # (spec file, spec name, rl-zoo3's n_timesteps)
 LAB_SPECS = {"ppo": ("benchmark/ppo/ppo_cartpole.json", "ppo_cartpole", 100_000),
              "a2c": ("benchmark/a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", 500_000)}
-
+ROLLOUT = {"ppo": 32, "a2c": 5}  # n_steps per env
+EPOCHS = {"ppo": 20, "a2c": 1}  # PPO's one minibatch of 256 is the whole rollout
 
 
 def lab_spec(algo: str, steps: int):
@@ -77,6 +83,43 @@ def run_sb3(algo: str, seed: int, steps: int) -> tuple[float, float]:
     return learn_sb3(model, steps, seed)
 
 
+def nets_alone(algo: str, steps: int) -> float:
+    """Seconds for the acting passes and the update steps of `steps` env frames on random rollouts:
+    the algorithm's arithmetic on these nets ([64, 64] tanh actor and critic) with nothing around it."""
+    actor, critic = mlp(2), mlp(1)
+    params = [*actor.parameters(), *critic.parameters()]
+    optim = (torch.optim.Adam(params, lr=1e-3, eps=1e-5, fused=True) if algo == "ppo"
+             else torch.optim.RMSprop(params, lr=7e-4, alpha=0.99, eps=1e-5))
+    n = ROLLOUT[algo]
+    obs, advs, returns = torch.randn(n, NUM_ENVS, 4), torch.randn(n * NUM_ENVS), torch.randn(n * NUM_ENVS)
+    actions, old_log_probs = torch.zeros(n, NUM_ENVS, dtype=torch.long), torch.zeros(n, NUM_ENVS)
+    start = time.perf_counter()
+    for _ in range(steps // (n * NUM_ENVS)):
+        with torch.no_grad():  # not inference_mode: the actions are stored and reach the loss
+            for t, o in enumerate(obs):
+                pd = torch.distributions.Categorical(logits=actor(o))
+                actions[t] = pd.sample()
+                old_log_probs[t] = pd.log_prob(actions[t])
+            critic(obs), critic(obs)  # V(s_t) and V(s'_t) for the advantages
+        flat_obs, flat_actions, flat_old = obs.flatten(0, 1), actions.flatten(), old_log_probs.flatten()
+        for _ in range(EPOCHS[algo]):
+            log_probs = torch.distributions.Categorical(logits=actor(flat_obs)).log_prob(flat_actions)
+            if algo == "ppo":
+                ratio = (log_probs - flat_old).exp()
+                policy_loss = -torch.min(ratio * advs, ratio.clamp(0.8, 1.2) * advs).mean()
+            else:
+                policy_loss = -(log_probs * advs).mean()
+            value_loss = (critic(flat_obs).squeeze(-1) - returns).pow(2).mean()
+            optim_step(optim, params, policy_loss + VF_COEF * value_loss, MAX_GRAD_NORM)
+    return time.perf_counter() - start
+
+
+def floor(algo: str, steps: int, seed: int) -> tuple[float, float]:
+    """(env alone s, nets alone s) for `steps` frames of 8 envs."""
+    env = {"name": ENV, "num_envs": NUM_ENVS, "max_frame": steps}
+    return env_alone(env, steps // NUM_ENVS, seed), nets_alone(algo, steps)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_seed_flags(parser)
@@ -109,6 +152,9 @@ def main() -> None:
         lab_walls = [w for w, _ in results[(algo, "slm_lab")]]
         for name, _ in impls[1:]:
             print(wall_ratio_line(algo, lab_walls, [w for w, _ in results[(algo, name)]], name))
+        torch.set_flush_denormal(True)
+        print(floor_line(algo, *floor(algo, steps, args.first_seed), lab_walls,
+                         [w for w, _ in results[(algo, "sb3")]]))
 
 
 if __name__ == "__main__":

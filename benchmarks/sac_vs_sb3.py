@@ -24,12 +24,10 @@ import argparse
 import time
 
 import gymnasium as gym
-import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, pin_one_thread, print_sides, run_sides,
-                        timed_session, wall_ratio_line)
+from bench_util import (add_flush_denormal_flag, add_seed_flags, env_alone, floor_line, mlp, optim_step,
+                        pin_one_thread, print_sides, run_sides, timed_session, wall_ratio_line)
 from cartpole_eval import evaluate, learn_sb3
-from torch import nn
 
 ENV = "Pendulum-v1"
 SB3 = {"learning_rate": 3e-4, "buffer_size": 1_000_000, "learning_starts": 100, "batch_size": 256,
@@ -56,16 +54,20 @@ def lab_spec(steps: int) -> dict:
     }
 
 
-def run_lab(seed: int, steps: int) -> tuple[float, float]:
-    wall, session = timed_session(lab_spec(steps), seed)
-    alg = session.agent.algorithm
+def greedy_policy(alg):
+    """The trained actor's deterministic action (its squashed mean) for one observation."""
 
     @torch.no_grad()
     def act(obs):
         loc = alg.action_pd(torch.as_tensor(obs, dtype=torch.float32)[None]).base_dist.loc
         return (alg.action_center + alg.action_scale * torch.tanh(loc))[0].numpy()
 
-    return wall, evaluate(act, seed, ENV)
+    return act
+
+
+def run_lab(seed: int, steps: int) -> tuple[float, float]:
+    wall, session = timed_session(lab_spec(steps), seed)
+    return wall, evaluate(greedy_policy(session.agent.algorithm), seed, ENV)
 
 
 def run_sb3(seed: int, steps: int) -> tuple[float, float]:
@@ -77,33 +79,13 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
     return learn_sb3(model, steps, seed, ENV)
 
 
-def env_alone(steps: int, seed: int) -> float:
-    """Seconds for `steps` random-action steps of the lab's vector env of the spec."""
-    from slm_lab.env import make_env
-    from slm_lab.spec.validate import load_spec_dict
-
-    env = make_env(load_spec_dict(lab_spec(steps)).env, seed)
-    env.reset()
-    actions = [env.action_space.sample() for _ in range(steps)]
-    start = time.perf_counter()
-    for a in actions:
-        env.step(a[None])
-    wall = time.perf_counter() - start
-    env.close()
-    return wall
-
-
-def mlp(d_in: int, d_out: int) -> nn.Sequential:
-    h = SB3["net_arch"]
-    return nn.Sequential(nn.Linear(d_in, h[0]), nn.ReLU(), nn.Linear(h[0], h[1]), nn.ReLU(), nn.Linear(h[1], d_out))
-
-
 def nets_alone(steps: int) -> float:
     """Seconds for `steps` acting forwards and the gradient steps after learning_starts, on random
     batches: SAC's arithmetic on these nets with nothing around it."""
     s_dim, a_dim, batch, gamma, tau = 3, 1, SB3["batch_size"], SB3["gamma"], SB3["tau"]
-    actor, critics = mlp(s_dim, 2 * a_dim), [mlp(s_dim + a_dim, 1) for _ in range(2)]
-    targets = [mlp(s_dim + a_dim, 1) for _ in range(2)]
+    h = SB3["net_arch"]
+    actor, critics = mlp(s_dim, h, 2 * a_dim), [mlp(s_dim + a_dim, h, 1) for _ in range(2)]
+    targets = [mlp(s_dim + a_dim, h, 1) for _ in range(2)]
     log_alpha = torch.zeros(1, requires_grad=True)
     lr = SB3["learning_rate"]
     actor_opt = torch.optim.Adam(actor.parameters(), lr, fused=True)  # torch's fastest Adam on CPU
@@ -128,19 +110,13 @@ def nets_alone(steps: int) -> float:
             a2, logp2 = sample(s2)
             y = r + gamma * (1 - done) * (q(targets, s2, a2) - alpha * logp2)
         x = torch.cat([s, a], -1)
-        critic_loss = sum(((c(x).squeeze(-1) - y) ** 2).mean() for c in critics)
-        critic_opt.zero_grad()
-        critic_loss.backward()
-        critic_opt.step()
+        optim_step(critic_opt, critic_params, sum(((c(x).squeeze(-1) - y) ** 2).mean() for c in critics))
         a_pi, logp = sample(s)
         actor_loss = (alpha * logp - q(critics, s, a_pi)).mean()
         actor_opt.zero_grad()
         actor_loss.backward(inputs=list(actor.parameters()))
         actor_opt.step()
-        alpha_loss = -(log_alpha.exp() * (logp.detach() - a_dim)).mean()
-        alpha_opt.zero_grad()
-        alpha_loss.backward()
-        alpha_opt.step()
+        optim_step(alpha_opt, [log_alpha], -(log_alpha.exp() * (logp.detach() - a_dim)).mean())
         with torch.no_grad():
             torch._foreach_lerp_(target_params, critic_params, tau)
 
@@ -166,15 +142,12 @@ def main() -> None:
     pin_one_thread()
     results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
     torch.set_flush_denormal(True)
-    env_s, nets_s = env_alone(args.steps, args.first_seed), nets_alone(args.steps)
-    floor = env_s + nets_s
-    print(f"{'floor':8s}        : wall {floor:7.1f} s | {args.steps / floor:7.1f} steps/s "
-          f"(env alone {env_s:.1f} s + nets alone {nets_s:.1f} s)")
+    env_s = env_alone(lab_spec(args.steps)["env"], args.steps, args.first_seed)
+    nets_s = nets_alone(args.steps)
     print_sides(results, args.steps)
     lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
     print(wall_ratio_line("sac", lab_walls, sb3_walls))
-    print(f"sac slm_lab / floor: {np.median(lab_walls) / floor:.2f}x; sb3 / floor: "
-          f"{np.median(sb3_walls) / floor:.2f}x (the most any same-arithmetic SAC can gain over sb3)")
+    print(floor_line("sac", env_s, nets_s, lab_walls, sb3_walls))
 
 
 if __name__ == "__main__":

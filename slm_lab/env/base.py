@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from slm_lab.env import wrappers
+from slm_lab.env import playground, wrappers
 from slm_lab.env.ale_vector import make_ale_vector_env, uses_ale_vector
 from slm_lab.env.clock import Clock
 from slm_lab.env.normalize import ReturnNorm, RunningNorm, clip_bound
@@ -52,7 +52,9 @@ def ensure_registered(name: str) -> None:
 
 def _check_spec(env_spec: EnvSpec) -> str | None:
     """Fails early, with the env name, on an unknown id or preprocessing keys that do not fit it;
-    returns the gymnasium id the name resolves to (None for an env class)."""
+    returns the gymnasium id the name resolves to (None for an env class or a Playground task)."""
+    if env_spec.name.startswith(playground.PREFIX):
+        return None  # spec/env_ids.py checked the task name against Playground's registry
     env_class, env_id = resolve_env(env_spec.name)
     if env_class is None:
         ensure_registered(env_id)
@@ -216,8 +218,7 @@ class Env:
         self.seed = seed
         # ALE/…-v5 ids step in ale-py's own vector env with its preprocessing, as in v5
         self.ale_native = uses_ale_vector(env_id, render_mode)
-        self.u_env = (_make_ale_native(env_spec, env_id, training) if self.ale_native else make_vector_env(
-            functools.partial(make_single_env, env_spec, render_mode, training), self.num_envs, env_id, render_mode))
+        self.u_env = self._make_vector_env(env_spec, env_id, render_mode, training)
         self.observation_space = self.u_env.single_observation_space
         self.action_space = self.u_env.single_action_space
         self.is_discrete, self.action_dim = _action_info(self.action_space, self.name)
@@ -236,6 +237,17 @@ class Env:
         self._init_episode_tracking()
         logger.info(f"Env {self.name}: num_envs={self.num_envs}, obs {self.state_dim}, "
                     f"action {self.action_space}, max_t={self.max_t}, max_frame={self.max_frame}")
+
+    def _make_vector_env(self, env_spec: EnvSpec, env_id: str | None, render_mode: str | None,
+                         training: bool) -> gym.vector.VectorEnv:
+        if self.ale_native:
+            return _make_ale_native(env_spec, env_id, training)
+        if env_spec.name.startswith(playground.PREFIX):
+            if render_mode:
+                raise LabError(f"env '{env_spec.name}': rendering a Playground task is not supported")
+            return playground.PlaygroundVectorEnv(env_spec.name, self.num_envs, env_spec.max_t, self.seed)
+        return make_vector_env(functools.partial(make_single_env, env_spec, render_mode, training), self.num_envs,
+                               env_id, render_mode)
 
     def _init_normalization(self, env_spec: EnvSpec) -> None:
         """Observation and reward statistics (v5's keys; the book's normalize_state is

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slm_lab.env import make_single_env
+from slm_lab.env import make_single_env, playground
 from slm_lab.lib import logger, util
 from slm_lab.spec.sections import EnvSpec
 
@@ -22,6 +22,13 @@ MAX_EPISODE_STEPS = 27_000  # the usual Atari cap: 108k frames (30 min at 60 Hz)
 
 def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> dict:
     """Mean and std of the undiscounted return of a uniform random policy over `episodes`."""
+    returns = (_first_episode_returns(playground.PlaygroundVectorEnv(env_id, episodes, seed=seed), seed)
+               if env_id.startswith(playground.PREFIX) else _episode_returns(env_id, episodes, seed))
+    return {"mean": float(returns.mean()), "std": float(returns.std()), "episodes": episodes}
+
+
+def _episode_returns(env_id: str, episodes: int, seed: int) -> np.ndarray:
+    """Episode after episode of one copy, episode i reset with seed + i."""
     env = make_single_env(EnvSpec(name=env_id, max_frame=1), training=False)
     env.action_space.seed(seed)
     returns = np.zeros(episodes)
@@ -33,7 +40,23 @@ def compute_random_baseline(env_id: str, episodes: int = 100, seed: int = 0) -> 
             if terminated or truncated:
                 break
     env.close()
-    return {"mean": float(returns.mean()), "std": float(returns.std()), "episodes": episodes}
+    return returns
+
+
+def _first_episode_returns(vec_env, seed: int) -> np.ndarray:
+    """The first episode of each copy of a vector env, all stepped at once (a JAX task's copies
+    cost one call)."""
+    vec_env.action_space.seed(seed)
+    vec_env.reset(seed=seed)
+    returns, running = np.zeros(vec_env.num_envs), np.ones(vec_env.num_envs, bool)
+    for _ in range(MAX_EPISODE_STEPS):
+        _, reward, terminated, truncated, _ = vec_env.step(vec_env.action_space.sample())
+        returns += reward * running
+        running &= ~(terminated | truncated)
+        if not running.any():
+            break
+    vec_env.close()
+    return returns
 
 
 @functools.cache

@@ -4,6 +4,7 @@ registry; an unregistered id that cannot exist here gets its reason (spec/unsupp
 from __future__ import annotations
 
 import functools
+import importlib.util
 import re
 from typing import Any
 
@@ -49,6 +50,28 @@ def registered_env_ids() -> frozenset[str]:
     return frozenset(gymnasium.envs.registry)
 
 
+PLAYGROUND_PREFIX = "playground/"  # env/playground.py's PREFIX (the env package imports this one)
+
+
+@functools.cache
+def playground_tasks() -> frozenset[str] | None:
+    """MuJoCo Playground's task names; None without the optional `playground` extra."""
+    if importlib.util.find_spec("mujoco_playground") is None:
+        return None
+    from mujoco_playground import registry
+
+    return frozenset(registry.ALL_ENVS)
+
+
+def _check_playground_id(env_id: str) -> None:
+    tasks = playground_tasks()
+    if tasks is None:
+        unsupported.check_env_id(env_id)
+    task = env_id.removeprefix(PLAYGROUND_PREFIX)
+    if task not in tasks:
+        raise SpecError(f"unknown MuJoCo Playground task '{task}'{did_you_mean(task, tasks)}", key_path="env.name")
+
+
 def is_entry_point(env_name: str) -> bool:
     """`package.module:ClassName` names a custom env class, not a registry id."""
     return ":" in env_name
@@ -67,6 +90,9 @@ def map_env_id(env_id: str) -> str:
     UnsupportedSpecError where the id cannot exist here, else a SpecError."""
     if is_entry_point(env_id):
         return env_id
+    if env_id.startswith(PLAYGROUND_PREFIX):
+        _check_playground_id(env_id)
+        return env_id
     new_id = _current_id(env_id)
     registry = registered_env_ids()
     if new_id not in registry:
@@ -80,7 +106,9 @@ def map_env_id(env_id: str) -> str:
 def check_env_supported(env: Any) -> None:
     """UnsupportedSpecError for an env section whose id cannot exist here."""
     name = env.get("name") if isinstance(env, dict) else None
-    if isinstance(name, str) and not is_entry_point(name) and _current_id(name) not in registered_env_ids():
+    if isinstance(name, str) and name.startswith(PLAYGROUND_PREFIX):
+        _check_playground_id(name)
+    elif isinstance(name, str) and not is_entry_point(name) and _current_id(name) not in registered_env_ids():
         unsupported.check_env_id(name)
 
 

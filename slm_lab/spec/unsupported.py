@@ -32,9 +32,10 @@ REASONS = {
         "a gymnasium.Env that wraps ViZDoom with a Box observation and a Discrete action space, "
         "named as env 'package.module:ClassName'"),
     "playground": Reason(
-        "MuJoCo Playground envs are JAX programs (PyPI 'playground': jax, brax, mujoco-mjx) stepped "
-        "outside gymnasium, and this lab has no adapter for them",
-        "a gymnasium MuJoCo v5 task such as HalfCheetah-v5 or Humanoid-v5"),
+        "MuJoCo Playground tasks are JAX programs that need the optional 'playground' extra "
+        "(PyPI 'playground': jax, brax, mujoco-mjx), which is not installed",
+        "pip install -e '.[playground]' (JAX on the CPU; playground[cuda] for a GPU), or a gymnasium "
+        "MuJoCo v5 task such as HalfCheetah-v5"),
     "no_gymnasium_equivalent": Reason(
         "Roboschool and pybullet are unmaintained, and gymnasium has no task like this one (their "
         "HalfCheetah, Hopper, Walker2d, Ant, Humanoid, InvertedPendulum, InvertedDoublePendulum and "

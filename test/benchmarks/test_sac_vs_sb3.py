@@ -20,5 +20,5 @@ def test_lab_side_is_sb3s_defaults():
 
 
 def test_floor_parts_run():
-    assert sac_vs_sb3.env_alone(50, seed=0) > 0
+    assert sac_vs_sb3.env_alone(sac_vs_sb3.lab_spec(50)["env"], 50, seed=0) > 0
     assert sac_vs_sb3.nets_alone(110) > 0  # 110 acting forwards, 10 gradient steps

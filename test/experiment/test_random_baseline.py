@@ -49,3 +49,34 @@ def test_missing_env_is_measured_not_invented(monkeypatch):
         assert 10 < random_baseline.get_random_baseline("CartPole-v1") < 40
     finally:
         random_baseline.get_random_baseline.cache_clear()
+
+
+class _Countdown:
+    """A vector env whose copy i ends its first episode at step i + 1 (terminated for even i,
+    truncated for odd), reward 1 a step, and runs on afterwards."""
+
+    num_envs = 3
+
+    def __init__(self):
+        import gymnasium as gym
+
+        self.action_space, self.t, self.closed = gym.spaces.MultiDiscrete([2] * self.num_envs), 0, False
+
+    def reset(self, seed=None):
+        self.t = 0
+
+    def step(self, action):
+        import numpy as np
+
+        self.t += 1
+        ends = np.arange(self.num_envs) + 1 == self.t
+        return None, np.ones(self.num_envs), ends & (np.arange(3) % 2 == 0), ends & (np.arange(3) % 2 == 1), {}
+
+    def close(self):
+        self.closed = True
+
+
+def test_first_episode_returns_of_a_vector_env_by_hand():
+    env = _Countdown()
+    assert random_baseline._first_episode_returns(env, seed=0).tolist() == [1.0, 2.0, 3.0]
+    assert env.t == 3 and env.closed  # stops once every copy has ended an episode

@@ -7,6 +7,7 @@ import logging
 import pytest
 
 from slm_lab.lib.error import SpecError
+from slm_lab.spec import env_ids
 from slm_lab.spec.env_ids import map_env_id, map_spec_env_ids, registered_env_ids
 from slm_lab.spec.unsupported import UnsupportedSpecError
 
@@ -47,10 +48,19 @@ def test_roboschool_and_pybullet_map_to_mujoco_v5(old, new):
     ("Unity3DBall-v0", "unity"), ("UnityCrawlerDynamic-v0", "unity"), ("gridworld", "old_unity_name"),
     ("2DBall", "old_unity_name"), ("vizdoom-v0", "vizdoom"), ("playground/CartpoleBalance", "playground"),
 ])
-def test_ids_that_cannot_exist_here_say_why(env_id, reason):
+def test_ids_that_cannot_exist_here_say_why(env_id, reason, monkeypatch):
+    monkeypatch.setattr(env_ids, "playground_tasks", lambda: None)  # the optional extra not installed
     with pytest.raises(UnsupportedSpecError, match=f"cannot run here \\({reason}\\): env '{env_id}': ") as info:
         map_env_id(env_id)
     assert info.value.reason == reason and info.value.key_path == "env.name"
+
+
+def test_playground_task_names_are_checked_where_the_extra_is_installed(monkeypatch):
+    monkeypatch.setattr(env_ids, "playground_tasks", lambda: frozenset({"CartpoleBalance", "CheetahRun"}))
+    assert map_env_id("playground/CartpoleBalance") == "playground/CartpoleBalance"
+    with pytest.raises(SpecError, match="unknown MuJoCo Playground task 'CartpoleBalanse'.*CartpoleBalance") as info:
+        map_env_id("playground/CartpoleBalanse")
+    assert not isinstance(info.value, UnsupportedSpecError) and info.value.key_path == "env.name"
 
 
 def test_unknown_id_is_not_called_unsupported():
