@@ -37,7 +37,7 @@ def run_lab(v5: Path, side: str, env: str, frames: int, seed: int) -> dict:
     spec = load_spec(v5 / spec_file, spec_name, sets={"env": env, "max_frame": str(frames), "meta.max_session": "1"})
     wall, session = timed_session(spec, seed)
     return {"wall_s": wall, "eval_return": evaluate(greedy_policy(session.agent.algorithm), seed, env),
-            "updates": session.env.clock.opt_step}
+            "updates": session.agent.algorithm.train_iter_count}  # critic gradient steps, as SB3's _n_updates
 
 
 def run_sb3(env: str, frames: int, seed: int) -> dict:
