@@ -132,7 +132,8 @@ def spec_optim(net) -> dict:
 
 def nets_alone(spec, n_actions: int, obs_shape: tuple[int, ...]) -> float:
     """Seconds for the acting passes and the update steps of the spec's run (spec.env.max_frame
-    frames) of its shared ConvNet on random uint8 states: its arithmetic with nothing around it."""
+    frames) of its shared ConvNet on random uint8 states: its arithmetic with nothing around it,
+    after one untimed round, as the sides' fps are taken after a warm-up."""
     from bench_util import optim_step
     from torch import nn
 
@@ -152,8 +153,10 @@ def nets_alone(spec, n_actions: int, obs_shape: tuple[int, ...]) -> float:
         h = body(x.float() / 255)
         return torch.distributions.Categorical(logits=pi(h)), v(h).squeeze(-1)
 
-    start = time.perf_counter()
-    for _ in range(spec.env.max_frame // per_round):
+    rounds, start = spec.env.max_frame // per_round, time.perf_counter()
+    for r in range(rounds + 1):  # round 0 is a warm-up (oneDNN builds its kernels for each new shape), untimed
+        if r == 1:
+            start = time.perf_counter()
         with torch.no_grad():
             for t in range(per_round // n_envs):
                 pd, _ = heads(states[t * n_envs:(t + 1) * n_envs])
