@@ -149,8 +149,10 @@ def nets_alone(spec, n_actions: int, obs_shape: tuple[int, ...]) -> float:
     states = torch.randint(256, (per_round, *obs_shape), dtype=torch.uint8)
     acts, advs, returns = torch.randint(n_actions, (batch,)), torch.randn(batch), torch.randn(batch)
 
+    body.to(memory_format=torch.channels_last)  # oneDNN's fast conv layout, as the lab's ConvNet keeps it
+
     def heads(x):
-        h = body(x.float() / 255)
+        h = body(x.contiguous(memory_format=torch.channels_last).float().div_(255))
         return torch.distributions.Categorical(logits=pi(h)), v(h).squeeze(-1)
 
     rounds, start = spec.env.max_frame // per_round, time.perf_counter()
