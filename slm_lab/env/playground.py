@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-PREFIX = "playground/"
+from slm_lab.spec.env_ids import PLAYGROUND_PREFIX as PREFIX
 EPISODE_LENGTH = 1000  # physics steps, v5's (playground's dm_control suite length); env.max_t replaces it
 ACTION_REPEAT = {"PendulumSwingup": 4}  # v5's, from playground's own training configs
 

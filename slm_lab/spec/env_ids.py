@@ -50,7 +50,7 @@ def registered_env_ids() -> frozenset[str]:
     return frozenset(gymnasium.envs.registry)
 
 
-PLAYGROUND_PREFIX = "playground/"  # env/playground.py's PREFIX (the env package imports this one)
+PLAYGROUND_PREFIX = "playground/"  # MuJoCo Playground task ids (env/playground.py)
 
 
 @functools.cache
