@@ -130,3 +130,23 @@ def floor_line(label: str, env_s: float, nets_s: float, lab_walls: Sequence[floa
     return (f"{label} floor {floor:.1f} s (env alone {env_s:.1f} s + nets alone {nets_s:.1f} s); "
             f"slm_lab / floor {np.median(lab_walls) / floor:.2f}x, {peer} / floor {np.median(peer_walls) / floor:.2f}x "
             f"(the most any same-arithmetic {label} can gain over {peer})")
+
+
+def main_with_floor(label: str, description: str, default_steps: int, steps_help: str, run_lab: Callable,
+                    run_sb3: Callable, env_spec: Callable[[int], dict], nets_alone: Callable[[int], float]) -> None:
+    """The command line of a one-env benchmark against SB3: both sides per seed, then its floor
+    (`env_spec(steps)` stepped alone, `nets_alone(steps)`), the table, the ratio and the floor line."""
+    parser = argparse.ArgumentParser(description=description)
+    add_seed_flags(parser)
+    parser.add_argument("--steps", type=int, default=default_steps, help=steps_help)
+    add_flush_denormal_flag(parser)
+    args = parser.parse_args()
+    pin_one_thread()
+    results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
+    torch.set_flush_denormal(True)
+    env_s = env_alone(env_spec(args.steps), args.steps, args.first_seed)
+    nets_s = nets_alone(args.steps)
+    print_sides(results, args.steps)
+    lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
+    print(wall_ratio_line(label, lab_walls, sb3_walls))
+    print(floor_line(label, env_s, nets_s, lab_walls, sb3_walls))

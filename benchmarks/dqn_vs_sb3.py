@@ -16,16 +16,14 @@ Adam, plus the target copies. Stable-Baselines3 is an optional extra:
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
 import numpy as np
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, env_alone, floor_line, mlp, optim_step,
-                        pin_one_thread, print_sides, run_sides, timed_session, wall_ratio_line)
-from torch.nn import functional as F
+from bench_util import main_with_floor, mlp, optim_step, timed_session
 from cartpole_eval import evaluate, learn_sb3
+from torch.nn import functional as F
 
 ZOO = {"learning_rate": 2.3e-3, "batch_size": 64, "buffer_size": 100_000, "learning_starts": 1000,
        "gamma": 0.99, "target_update_interval": 10, "train_freq": 256, "gradient_steps": 128,
@@ -109,20 +107,8 @@ def nets_alone(steps: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_seed_flags(parser)
-    parser.add_argument("--steps", type=int, default=50_000, help="env steps (rl-zoo3: 5e4)")
-    add_flush_denormal_flag(parser)
-    args = parser.parse_args()
-    pin_one_thread()
-    results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
-    torch.set_flush_denormal(True)
-    env_s = env_alone(lab_spec(args.steps)["env"], args.steps, args.first_seed)
-    nets_s = nets_alone(args.steps)
-    print_sides(results, args.steps)
-    lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
-    print(wall_ratio_line("dqn", lab_walls, sb3_walls))
-    print(floor_line("dqn", env_s, nets_s, lab_walls, sb3_walls))
+    main_with_floor("dqn", __doc__.splitlines()[0], 50_000, "env steps (rl-zoo3: 5e4)", run_lab, run_sb3,
+                    lambda steps: lab_spec(steps)["env"], nets_alone)
 
 
 if __name__ == "__main__":

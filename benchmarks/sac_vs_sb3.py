@@ -20,13 +20,11 @@ arithmetic (precision, fewer FLOPs), can reach.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
 import torch
-from bench_util import (add_flush_denormal_flag, add_seed_flags, env_alone, floor_line, mlp, optim_step,
-                        pin_one_thread, print_sides, run_sides, timed_session, wall_ratio_line)
+from bench_util import main_with_floor, mlp, optim_step, timed_session
 from cartpole_eval import evaluate, learn_sb3
 
 ENV = "Pendulum-v1"
@@ -134,20 +132,8 @@ def nets_alone(steps: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_seed_flags(parser)
-    parser.add_argument("--steps", type=int, default=5_000, help="env steps a run")
-    add_flush_denormal_flag(parser)
-    args = parser.parse_args()
-    pin_one_thread()
-    results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
-    torch.set_flush_denormal(True)
-    env_s = env_alone(lab_spec(args.steps)["env"], args.steps, args.first_seed)
-    nets_s = nets_alone(args.steps)
-    print_sides(results, args.steps)
-    lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
-    print(wall_ratio_line("sac", lab_walls, sb3_walls))
-    print(floor_line("sac", env_s, nets_s, lab_walls, sb3_walls))
+    main_with_floor("sac", __doc__.splitlines()[0], 5_000, "env steps a run", run_lab, run_sb3,
+                    lambda steps: lab_spec(steps)["env"], nets_alone)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,8 @@ from pathlib import Path
 from slm_lab.spec.validate import load_spec_dict
 
 sys.path.insert(0, str(Path(__file__).parents[2] / "benchmarks"))
-import sac_vs_sb3  # noqa: E402  (a script folder, not a package)
+import bench_util  # noqa: E402  (a script folder, not a package)
+import sac_vs_sb3  # noqa: E402
 
 
 def test_lab_side_is_sb3s_defaults():
@@ -20,5 +21,5 @@ def test_lab_side_is_sb3s_defaults():
 
 
 def test_floor_parts_run():
-    assert sac_vs_sb3.env_alone(sac_vs_sb3.lab_spec(50)["env"], 50, seed=0) > 0
+    assert bench_util.env_alone(sac_vs_sb3.lab_spec(50)["env"], 50, seed=0) > 0
     assert sac_vs_sb3.nets_alone(110) > 0  # 110 acting forwards, 10 gradient steps
