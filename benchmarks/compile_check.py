@@ -1,0 +1,206 @@
+"""Would compiling, or one batched matmul for both critics, speed up the lab's hot paths here?
+
+Eager PyTorch against `torch.compile` (its default inductor backend, which writes and builds C++
+for the CPU) on the pieces that take a session's time, on one torch thread:
+
+- `dqn`: one DQN gradient step on rl-zoo3's CartPole nets (4-256-256-2, batch 64): the target
+  net's max, the Huber loss, backward, the gradient-norm clip at 10 and Adam;
+- `sac`: one SAC critic step with SB3's Pendulum defaults (twin critics 4-256-256-1 and their
+  targets, an actor 3-256-256-2 for the next action, batch 256): the soft target, both MSE
+  losses, backward and Adam;
+- `sac_bmm`: the same step with both critics (and both targets) as one net whose layers are
+  one batched matmul (`torch.baddbmm` over the two critics' stacked weights), eager;
+- `act`: the greedy forward of one observation through the DQN net under `torch.no_grad`, as
+  acting does each step; `act_inference`: the same under `torch.inference_mode`, eager.
+
+Each piece runs in interleaved rounds of `--steps` calls, so that a busy machine slows all
+alike. A compiled piece's first two calls (tracing and the C++ build) are timed apart and
+printed; `total` adds them to the per-call time over `--horizon` calls, the length of a run.
+
+    python benchmarks/compile_check.py [--steps 2000] [--rounds 3] [--horizon 50000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from bench_util import mlp, pin_one_thread
+from torch import nn
+from torch.nn import functional as F
+
+
+class TwinMLP(nn.Module):
+    """Two MLPs of the same shape as one: each layer is one batched matmul over their stacked
+    weights. Input (2, B, d_in) or (B, d_in), shared by both; output (2, B, d_out)."""
+
+    def __init__(self, d_in: int, hidden: list[int], d_out: int):
+        super().__init__()
+        dims = [d_in, *hidden, d_out]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for n_in, n_out in zip(dims[:-1], dims[1:]):
+            layers = [nn.Linear(n_in, n_out) for _ in range(2)]  # torch's own initialisation, per critic
+            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach().T for lin in layers])))
+            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach()[None] for lin in layers])))
+
+    @classmethod
+    def of(cls, nets: tuple[nn.Sequential, nn.Sequential]) -> TwinMLP:
+        """The twin of two `bench_util.mlp` nets, with their weights."""
+        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in nets]
+        twin = cls(linears[0][0].in_features, [lin.out_features for lin in linears[0][:-1]],
+                   linears[0][-1].out_features)
+        with torch.no_grad():
+            for w, b, pair in zip(twin.weights, twin.biases, zip(*linears)):
+                w.copy_(torch.stack([lin.weight.T for lin in pair]))
+                b.copy_(torch.stack([lin.bias[None] for lin in pair]))
+        return twin
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x.expand(2, *x.shape) if x.dim() == 2 else x
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            x = x if i == last else F.relu(x)
+        return x
+
+
+def dqn_step() -> Callable[[], torch.Tensor]:
+    q, target = mlp(4, [256, 256], 2), mlp(4, [256, 256], 2)
+    optim = torch.optim.Adam(q.parameters(), 2.3e-3)
+    b = 64
+    s, s2, a, r = torch.randn(b, 4), torch.randn(b, 4), torch.randint(2, (b, 1)), torch.ones(b)
+
+    def step() -> torch.Tensor:
+        with torch.no_grad():
+            y = r + 0.99 * target(s2).max(-1).values
+        loss = F.smooth_l1_loss(q(s).gather(1, a).squeeze(1), y)
+        optim.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(q.parameters(), 10.0)
+        optim.step()
+        return loss.detach()
+
+    return step
+
+
+def _sac_batch(b: int = 256) -> tuple[torch.Tensor, ...]:
+    return torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b, 1), torch.randn(b, 3)
+
+
+def _soft_target(actor: nn.Module, s2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """a' ~ tanh(Normal(actor(s'))) and its log-probability, SAC's next action."""
+    loc, log_std = actor(s2).chunk(2, -1)
+    normal = torch.distributions.Normal(loc, log_std.clamp(-20, 2).exp())
+    u = normal.rsample()
+    a2 = torch.tanh(u)
+    return a2, (normal.log_prob(u) - torch.log1p(-a2.pow(2) + 1e-6)).sum(-1, keepdim=True)
+
+
+def sac_step(batched: bool = False) -> Callable[[], torch.Tensor]:
+    torch.manual_seed(0)
+    actor = mlp(3, [256, 256], 2)
+    critics = (mlp(4, [256, 256], 1), mlp(4, [256, 256], 1))
+    targets = (mlp(4, [256, 256], 1), mlp(4, [256, 256], 1))
+    twin, twin_target = TwinMLP.of(critics), TwinMLP.of(targets)
+    params = list(twin.parameters()) if batched else [p for c in critics for p in c.parameters()]
+    optim = torch.optim.Adam(params, 3e-4)
+    s, a, r, s2 = _sac_batch()
+    alpha, gamma = 0.2, 0.99
+
+    def q_values(nets, sa: torch.Tensor) -> torch.Tensor:
+        return nets(sa) if batched else torch.stack([net(sa) for net in nets])
+
+    def step() -> torch.Tensor:
+        with torch.no_grad():
+            a2, logp = _soft_target(actor, s2)
+            next_q = q_values(twin_target if batched else targets, torch.cat([s2, a2], -1)).amin(0)
+            y = r + gamma * (next_q - alpha * logp)
+        q = q_values(twin if batched else critics, torch.cat([s, a], -1))
+        loss = F.mse_loss(q, y.expand_as(q), reduction="none").mean((1, 2)).sum()
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+        return loss.detach()
+
+    return step
+
+
+def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
+    q = mlp(4, [256, 256], 2)
+    obs = torch.randn(1, 4)
+
+    def step() -> torch.Tensor:
+        with grad_mode():
+            return q(obs).argmax(-1)
+
+    return step
+
+
+PIECES: dict[str, tuple[Callable[[], Callable], bool]] = {
+    # name: (builder, compiled too)
+    "dqn": (dqn_step, True),
+    "sac": (sac_step, True),
+    "sac_bmm": (lambda: sac_step(batched=True), False),
+    "act": (act_step, True),
+    "act_inference": (lambda: act_step(torch.inference_mode), False),
+}
+BASE = {"sac_bmm": "sac", "act_inference": "act"}  # the piece a variant is compared with
+
+
+def _timed(fn: Callable[[], torch.Tensor], n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return time.perf_counter() - start
+
+
+def measure(names: list[str], steps: int, rounds: int, compile_too: bool = True) -> dict[str, dict[str, float]]:
+    """Per piece and side: ms per call (median over rounds) and, compiled, the first two calls' s.
+    `compile_too` False: the eager sides only (where no C++ compiler is at hand)."""
+    sides: dict[str, Callable] = {}
+    first: dict[str, float] = {}
+    for name in names:
+        build, compiled = PIECES[name]
+        sides[f"{name} eager"] = build()
+        if compiled and compile_too:
+            fn = torch.compile(build())
+            first[f"{name} compiled"] = _timed(fn, 2)
+            sides[f"{name} compiled"] = fn
+    per_call: dict[str, list[float]] = {side: [] for side in sides}
+    for _ in range(rounds):
+        for side, fn in sides.items():
+            per_call[side].append(_timed(fn, steps) / steps * 1e3)
+    return {side: {"ms": float(np.median(ms)), "first_s": first.get(side, 0.0)} for side, ms in per_call.items()}
+
+
+def report(results: dict[str, dict[str, float]], horizon: int) -> list[str]:
+    lines = [f"{'piece':18s} {'ms / call':>10s} {'first 2 calls s':>16s} {f'total for {horizon} calls s':>26s}"]
+    for side, r in results.items():
+        total = r["first_s"] + r["ms"] * horizon / 1e3
+        lines.append(f"{side:18s} {r['ms']:10.3f} {r['first_s']:16.2f} {total:26.1f}")
+    for side, r in results.items():
+        name = side.rsplit(" ", 1)[0]
+        ref = f"{BASE.get(name, name)} eager"
+        if side != ref:
+            lines.append(f"{side}: {results[ref]['ms'] / r['ms']:.2f}x the speed of {ref} per call")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--pieces", nargs="+", default=list(PIECES), choices=list(PIECES))
+    parser.add_argument("--steps", type=int, default=2000, help="calls per round")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--horizon", type=int, default=50_000, help="calls in a run, for the total column")
+    args = parser.parse_args(argv)
+    pin_one_thread()
+    torch.set_flush_denormal(True)  # as the lab's Session does
+    print("\n".join(report(measure(args.pieces, args.steps, args.rounds), args.horizon)))
+
+
+if __name__ == "__main__":
+    main()
