@@ -12,8 +12,9 @@ the probability that a session of ours scores above one of the original's with i
 (slm_lab/lib/stats.py), and the wall times, and it draws both labs' session curves on one
 graph.
 
-The original is not installed, imported or depended on here: PATH is the python of the
-user's own install of it (its checkout and environment), run as a separate process through
+The original is not installed, imported or depended on here: PATH is the python of an
+install of it (its checkout and environment; `bash benchmarks/install_original.sh DIR` makes
+one, PATH is then DIR/venv/bin/python), run as a separate process through
 its own command line (`slm-lab run SPEC_FILE SPEC_NAME train`). That command line differs
 from ours in what it can be told:
 - it reads SPEC_FILE relative to `slm_lab/spec/` under its working directory, so the file is
@@ -123,6 +124,9 @@ def read_ours(root: str | Path) -> LabRun:
     rows = [util.read_json(p) for p in metrics.values()]
     scores = {m: np.array([r[m] for r in rows], dtype=float) for m in METRICS}
     trial = util.read_json(run.trial_metrics(prename, top=True))
+    if any(trial[m] is None for m in METRICS):
+        raise ParityError(f"{run.root}: no checkpoint of {prename} saw a finished episode, so its trial has no "
+                          f"{' or '.join(METRICS)}: give --frames past the spec's meta.eval_frequency and an episode")
     return LabRun("ours", run.root, name, content[name], list(metrics), [pd.read_csv(p) for p in dfs.values()],
                   scores, {m: float(trial[m]) for m in METRICS}, seeds=content.get("_run", {}).get("seeds"))
 

@@ -69,6 +69,14 @@ def test_readers_take_each_labs_layout(runs):
     assert original.session_wall_s == 40
 
 
+def test_a_trial_without_a_finished_episode_is_a_clear_error(tmp_path):
+    ours = make_ours(tmp_path / "ours", [100], [500], [10])
+    (ours / f"{NAME}_t0_trial_metrics_scalar.json").write_text(json.dumps({"total_reward_ma": None,
+                                                                          "final_return": None}))
+    with pytest.raises(vs_original.ParityError, match="no checkpoint of a2c_toy_t0 saw a finished episode"):
+        vs_original.read_ours(ours)
+
+
 def test_read_only_prints_figures_and_draws(runs, tmp_path, capsys):
     out = tmp_path / "both.png"
     assert vs_original.main(["--read-only", str(runs[0]), str(runs[1]), "--out", str(out)]) == 0
