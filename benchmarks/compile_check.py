@@ -185,7 +185,7 @@ def report(results: dict[str, dict[str, float]], horizon: int) -> list[str]:
     for side, r in results.items():
         name = side.rsplit(" ", 1)[0]
         ref = f"{BASE.get(name, name)} eager"
-        if side != ref:
+        if side != ref and ref in results:  # a variant alone (--pieces sac_bmm) has no reference
             lines.append(f"{side}: {results[ref]['ms'] / r['ms']:.2f}x the speed of {ref} per call")
     return lines
 
