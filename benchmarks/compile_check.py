@@ -28,36 +28,25 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-from bench_util import mlp, pin_one_thread
+from bench_util import mlp, optim_step, pin_one_thread
+from dqn_vs_sb3 import ZOO
+from sac_vs_sb3 import SB3, squashed_sample
 from torch import nn
 from torch.nn import functional as F
 
 
 class TwinMLP(nn.Module):
-    """Two MLPs of the same shape as one: each layer is one batched matmul over their stacked
-    weights. Input (2, B, d_in) or (B, d_in), shared by both; output (2, B, d_out)."""
+    """Two `bench_util.mlp` nets of one shape as one, with their weights: each layer is one batched
+    matmul over the two nets' stacked weights. Input (2, B, d_in) or (B, d_in), shared by both;
+    output (2, B, d_out)."""
 
-    def __init__(self, d_in: int, hidden: list[int], d_out: int):
+    def __init__(self, nets: tuple[nn.Sequential, nn.Sequential]):
         super().__init__()
-        dims = [d_in, *hidden, d_out]
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        for n_in, n_out in zip(dims[:-1], dims[1:]):
-            layers = [nn.Linear(n_in, n_out) for _ in range(2)]  # torch's own initialisation, per critic
-            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach().T for lin in layers])))
-            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach()[None] for lin in layers])))
-
-    @classmethod
-    def of(cls, nets: tuple[nn.Sequential, nn.Sequential]) -> TwinMLP:
-        """The twin of two `bench_util.mlp` nets, with their weights."""
-        linears = [[m for m in net if isinstance(m, nn.Linear)] for net in nets]
-        twin = cls(linears[0][0].in_features, [lin.out_features for lin in linears[0][:-1]],
-                   linears[0][-1].out_features)
-        with torch.no_grad():
-            for w, b, pair in zip(twin.weights, twin.biases, zip(*linears)):
-                w.copy_(torch.stack([lin.weight.T for lin in pair]))
-                b.copy_(torch.stack([lin.bias[None] for lin in pair]))
-        return twin
+        pairs = zip(*([m for m in net if isinstance(m, nn.Linear)] for net in nets))
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for pair in pairs:
+            self.weights.append(nn.Parameter(torch.stack([lin.weight.detach().T for lin in pair])))
+            self.biases.append(nn.Parameter(torch.stack([lin.bias.detach()[None] for lin in pair])))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x = x.expand(2, *x.shape) if x.dim() == 2 else x
@@ -69,61 +58,45 @@ class TwinMLP(nn.Module):
 
 
 def dqn_step() -> Callable[[], torch.Tensor]:
-    q, target = mlp(4, [256, 256], 2), mlp(4, [256, 256], 2)
-    optim = torch.optim.Adam(q.parameters(), 2.3e-3)
-    b = 64
+    q, target = mlp(4, ZOO["net_arch"], 2), mlp(4, ZOO["net_arch"], 2)
+    params = list(q.parameters())
+    optim = torch.optim.Adam(params, ZOO["learning_rate"])
+    b = ZOO["batch_size"]
     s, s2, a, r = torch.randn(b, 4), torch.randn(b, 4), torch.randint(2, (b, 1)), torch.ones(b)
 
     def step() -> torch.Tensor:
         with torch.no_grad():
-            y = r + 0.99 * target(s2).max(-1).values
+            y = r + ZOO["gamma"] * target(s2).max(-1).values
         loss = F.smooth_l1_loss(q(s).gather(1, a).squeeze(1), y)
-        optim.zero_grad()
-        loss.backward()
-        nn.utils.clip_grad_norm_(q.parameters(), 10.0)
-        optim.step()
+        optim_step(optim, params, loss, max_norm=10.0)
         return loss.detach()
 
     return step
 
 
-def _sac_batch(b: int = 256) -> tuple[torch.Tensor, ...]:
-    return torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b, 1), torch.randn(b, 3)
-
-
-def _soft_target(actor: nn.Module, s2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """a' ~ tanh(Normal(actor(s'))) and its log-probability, SAC's next action."""
-    loc, log_std = actor(s2).chunk(2, -1)
-    normal = torch.distributions.Normal(loc, log_std.clamp(-20, 2).exp())
-    u = normal.rsample()
-    a2 = torch.tanh(u)
-    return a2, (normal.log_prob(u) - torch.log1p(-a2.pow(2) + 1e-6)).sum(-1, keepdim=True)
-
-
 def sac_step(batched: bool = False) -> Callable[[], torch.Tensor]:
     torch.manual_seed(0)
-    actor = mlp(3, [256, 256], 2)
-    critics = (mlp(4, [256, 256], 1), mlp(4, [256, 256], 1))
-    targets = (mlp(4, [256, 256], 1), mlp(4, [256, 256], 1))
-    twin, twin_target = TwinMLP.of(critics), TwinMLP.of(targets)
+    h, b = SB3["net_arch"], SB3["batch_size"]
+    actor = mlp(3, h, 2)
+    critics = (mlp(4, h, 1), mlp(4, h, 1))
+    targets = (mlp(4, h, 1), mlp(4, h, 1))
+    twin, twin_target = TwinMLP(critics), TwinMLP(targets)
     params = list(twin.parameters()) if batched else [p for c in critics for p in c.parameters()]
-    optim = torch.optim.Adam(params, 3e-4)
-    s, a, r, s2 = _sac_batch()
-    alpha, gamma = 0.2, 0.99
+    optim = torch.optim.Adam(params, SB3["learning_rate"])
+    s, a, r, s2 = torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b, 1), torch.randn(b, 3)
+    alpha = 0.2
 
     def q_values(nets, sa: torch.Tensor) -> torch.Tensor:
         return nets(sa) if batched else torch.stack([net(sa) for net in nets])
 
     def step() -> torch.Tensor:
         with torch.no_grad():
-            a2, logp = _soft_target(actor, s2)
+            a2, logp = squashed_sample(actor, s2)
             next_q = q_values(twin_target if batched else targets, torch.cat([s2, a2], -1)).amin(0)
-            y = r + gamma * (next_q - alpha * logp)
+            y = r + SB3["gamma"] * (next_q - alpha * logp[:, None])
         q = q_values(twin if batched else critics, torch.cat([s, a], -1))
         loss = F.mse_loss(q, y.expand_as(q), reduction="none").mean((1, 2)).sum()
-        optim.zero_grad()
-        loss.backward()
-        optim.step()
+        optim_step(optim, params, loss)
         return loss.detach()
 
     return step

@@ -77,6 +77,16 @@ def run_sb3(seed: int, steps: int) -> tuple[float, float]:
     return learn_sb3(model, steps, seed, ENV)
 
 
+def squashed_sample(actor: torch.nn.Module, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """a ~ tanh(Normal(actor(s))) by the reparameterisation trick, and its log-probability (summed
+    over action dims): SAC's action, as SB3's squashed Gaussian draws it."""
+    loc, log_std = actor(states).chunk(2, -1)
+    pd = torch.distributions.Normal(loc, log_std.clamp(-20, 2).exp())
+    u = pd.rsample()
+    a = torch.tanh(u)
+    return a, (pd.log_prob(u) - torch.log1p(-a**2 + 1e-6)).sum(-1)
+
+
 def nets_alone(steps: int) -> float:
     """Seconds for `steps` acting forwards and the gradient steps after learning_starts, on random
     batches: SAC's arithmetic on these nets with nothing around it."""
@@ -92,12 +102,6 @@ def nets_alone(steps: int) -> float:
     critic_params = [p for c in critics for p in c.parameters()]
     target_params = [p for t in targets for p in t.parameters()]
 
-    def sample(states):
-        loc, log_std = actor(states).chunk(2, -1)
-        pd = torch.distributions.Normal(loc, log_std.clamp(-20, 2).exp())
-        u = pd.rsample()
-        return torch.tanh(u), (pd.log_prob(u) - torch.log1p(-torch.tanh(u) ** 2 + 1e-6)).sum(-1)
-
     def q(nets, states, actions):
         x = torch.cat([states, actions], -1)
         return torch.min(*(n(x).squeeze(-1) for n in nets))
@@ -105,11 +109,11 @@ def nets_alone(steps: int) -> float:
     def grad_step(s, a, r, s2, done):
         alpha = log_alpha.detach().exp()
         with torch.no_grad():
-            a2, logp2 = sample(s2)
+            a2, logp2 = squashed_sample(actor, s2)
             y = r + gamma * (1 - done) * (q(targets, s2, a2) - alpha * logp2)
         x = torch.cat([s, a], -1)
         optim_step(critic_opt, critic_params, sum(((c(x).squeeze(-1) - y) ** 2).mean() for c in critics))
-        a_pi, logp = sample(s)
+        a_pi, logp = squashed_sample(actor, s)
         actor_loss = (alpha * logp - q(critics, s, a_pi)).mean()
         actor_opt.zero_grad()
         actor_loss.backward(inputs=list(actor.parameters()))
@@ -125,7 +129,7 @@ def nets_alone(steps: int) -> float:
     start = time.perf_counter()
     with torch.inference_mode():
         for o in obs:
-            sample(o)
+            squashed_sample(actor, o)
     for _ in range(steps - SB3["learning_starts"]):
         grad_step(s, a, r, s2, done)
     return time.perf_counter() - start

@@ -14,7 +14,7 @@ import compile_check  # noqa: E402
 def test_twin_mlp_matches_two_nets_forward_and_gradients():
     torch.manual_seed(0)
     nets = (bench_util.mlp(4, [8, 6], 1), bench_util.mlp(4, [8, 6], 1))
-    twin = compile_check.TwinMLP.of(nets)
+    twin = compile_check.TwinMLP(nets)
     x = torch.randn(5, 4)
     separate = torch.stack([net(x) for net in nets])
     joint = twin(x)
@@ -29,14 +29,14 @@ def test_twin_mlp_matches_two_nets_forward_and_gradients():
 
 
 def test_twin_mlp_takes_one_input_per_critic():
-    twin = compile_check.TwinMLP(3, [4], 2)
+    twin = compile_check.TwinMLP((bench_util.mlp(3, [4], 2), bench_util.mlp(3, [4], 2)))
     x = torch.randn(2, 7, 3)
     assert twin(x).shape == (2, 7, 2)
     torch.testing.assert_close(twin(x)[1], twin(x[1])[1])
 
 
 def test_batched_and_separate_sac_steps_give_the_same_loss():
-    # same seed, same initial weights (TwinMLP.of copies them): the first losses agree
+    # same seed, same initial weights (TwinMLP copies them): the first losses agree
     torch.testing.assert_close(compile_check.sac_step(batched=True)(), compile_check.sac_step()())
 
 
