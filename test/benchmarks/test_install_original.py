@@ -15,11 +15,11 @@ def test_the_script_parses():
     subprocess.run(["bash", "-n", str(SCRIPT)], check=True)
 
 
-def test_it_takes_this_labs_torch_pin_and_no_gpu_only_package():
+def test_it_takes_this_labs_torch_pin_and_leaves_out_what_its_header_says():
     text = SCRIPT.read_text()
     pins = re.findall(r'"torch==[^"]*"', (REPO / "pyproject.toml").read_text())
     assert len(pins) == 1  # the script's grep must find exactly one pin
     installs = " ".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
-    for gpu_only in ("lightning-thunder", "nvfuser", "nvidia-cudnn", "kaleido"):
-        assert gpu_only not in installs
+    for left_out in ("lightning-thunder", "nvfuser", "nvidia-cudnn", "kaleido"):  # GPU-only, and the browser
+        assert left_out not in installs
     assert '"torcharc>=2"' in installs and '"$TORCH"' in installs
