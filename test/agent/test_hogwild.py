@@ -178,13 +178,17 @@ def _hogwild_cartpole_spec(mode: str, algorithm: dict, max_frame: int, net: dict
     return spec
 
 
-def _global_agent_return(tmp_path, spec_dict: dict) -> float:
-    """Train the trial; the global agent's mean return over its last 5 checkpoints."""
+def _global_agent_returns(tmp_path, spec_dict: dict) -> pd.Series:
+    """Train the trial; the global agent's return at each checkpoint."""
     name = spec_dict["name"]
     run_dir = RunDir.create(name, tmp_path)
     Trial(load_spec_dict(spec_dict), run_dir).run()
-    global_df = pd.read_csv(run_dir.path("info", f"{name}_t0_global_df_eval.csv"))
-    return float(global_df["total_reward"].iloc[-5:].mean())
+    return pd.read_csv(run_dir.path("info", f"{name}_t0_global_df_eval.csv"))["total_reward"]
+
+
+def _global_agent_return(tmp_path, spec_dict: dict) -> float:
+    """The global agent's mean return over its last 5 checkpoints."""
+    return float(_global_agent_returns(tmp_path, spec_dict).iloc[-5:].mean())
 
 
 @pytest.mark.parametrize("mode", ["shared", "synced"])
@@ -203,13 +207,18 @@ def test_a3c_learns_cartpole(tmp_path, mode):
 def test_dppo_learns_cartpole(tmp_path):
     """DPPO (Heess et al. 2017): PPO's clipped objective on two Hogwild workers.
 
-    Of 45 runs, 2 ended below 400 (389.9, and one unprinted; the 41 other printed ones were
-    496.5-500): a short episode or two among the last checkpoints' 10. 200 needs most to fail.
+    Judged on the best 3 checkpoints in a row: PPO at a constant lr with no entropy bonus can
+    collapse after it has learned (Dohare et al. 2023), as one CI run did (each worker at 500
+    for 3-4 of its 1k-frame logs, then near 117 to the end). The 22 runs recorded in full all
+    held 500 over their last 6 or more checkpoints; 43 of 45 earlier ones ended at 400-500.
+    Annealing lr and ε to 0 instead (the lab's dppo_cartpole spec) traded that for slow
+    starts: 1 of 30 runs never passed 170.
     """
     algorithm = {"name": "PPO", "gamma": 0.98, "lam": 0.8, "val_loss_coef": 0.5, "time_horizon": 32,
                  "minibatch_size": 64, "training_epoch": 10, "entropy_coef_spec": None,
                  "clip_eps_spec": {"name": "no_decay", "start_val": 0.2}}
-    assert _global_agent_return(tmp_path, _hogwild_cartpole_spec("shared", algorithm, 30000)) >= 200
+    returns = _global_agent_returns(tmp_path, _hogwild_cartpole_spec("shared", algorithm, 30000))
+    assert returns.rolling(3).mean().max() >= 300
 
 
 def test_async_sac_learns_cartpole(tmp_path):

@@ -87,6 +87,10 @@ def optim_step(optim: torch.optim.Optimizer) -> None:
         for group, params, grads, states in groups:
             torch._foreach_add_([st["step"] for st in states], 1)
             _DIRECT[type(optim)][1](group, params, grads, states)
+    # what torch's step wrapper records for its lr scheduler: a resumed or Hogwild worker's
+    # optimiser (state before its first step) steps here first, and torch would warn of a
+    # scheduler stepped before its optimiser
+    optim._opt_called = True
 
 
 def _adam(group: dict, params: list, grads: list, states: list) -> None:

@@ -1,3 +1,5 @@
+import warnings
+
 import pytest
 import torch
 from torch import nn
@@ -47,3 +49,21 @@ def test_optim_step_leaves_other_cases_to_torch():
         net(torch.randn(4, 3)).sum().backward()
         optim.step()
         assert _direct_groups(optim) is None
+
+
+def test_a_first_step_that_is_direct_counts_as_the_optimisers_for_its_lr_scheduler():
+    """A resumed run's or a Hogwild worker's optimiser has its state before its first step, so
+    that step is direct; torch's scheduler must see it as a step (else it warns it came first)."""
+    net = nn.Linear(3, 2)
+    adam = net_util.get_optim(net, {"name": "Adam", "lr": 0.01})
+    net(torch.randn(4, 3)).sum().backward()
+    adam.step()
+    resumed = net_util.get_optim(net, {"name": "Adam", "lr": 0.01})
+    resumed.load_state_dict(adam.state_dict())
+    sched = torch.optim.lr_scheduler.StepLR(resumed, step_size=1, gamma=0.5)
+    assert _direct_groups(resumed) is not None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        optim_step(resumed)
+        sched.step()
+    assert resumed.param_groups[0]["lr"] == pytest.approx(0.005)
