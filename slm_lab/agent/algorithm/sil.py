@@ -59,16 +59,21 @@ class SelfImitation:
         return loss + total / a.training_iter
 
 
-class SelfImitating:
-    """What SIL adds to its on-policy parent (A2C for SIL, PPO for PPOSIL), listed first among
-    the bases: each batch's finished episodes enter the SIL replay, and each on-policy update is
-    followed by SIL's."""
+class SIL(ActorCritic):
+    """A2C's update on the on-policy batch, then SIL's from the replay."""
+
+    class Spec(ActorCritic.Spec):
+        sil_policy_loss_coef: float = 1.0
+        sil_val_loss_coef: float = 1.0
+        training_iter: int = Field(1, ge=1)
+        training_batch_iter: int = Field(1, ge=1)
 
     def __init__(self, spec, memory, env, global_nets=None):
         super().__init__(spec, memory, env, global_nets)
         self.sil = SelfImitation(self)
 
     def sample(self) -> dict[str, torch.Tensor]:
+        """The on-policy batch; its finished episodes also enter the SIL replay."""
         batch = super().sample()
         self.sil.add(batch)
         return batch
@@ -80,18 +85,24 @@ class SelfImitating:
         return self.loss
 
 
-class SIL(SelfImitating, ActorCritic):
-    """A2C's update on the on-policy batch, then SIL's from the replay."""
-
-    class Spec(ActorCritic.Spec):
-        sil_policy_loss_coef: float = 1.0
-        sil_val_loss_coef: float = 1.0
-        training_iter: int = Field(1, ge=1)
-        training_batch_iter: int = Field(1, ge=1)
-
-
-class PPOSIL(SelfImitating, PPO):
+class PPOSIL(PPO):
     """PPO's clipped update on the rollout, then SIL's from the replay."""
 
     class Spec(PPO.Spec, SIL.Spec):  # the keys only: the algorithm's one parent is PPO
         pass
+
+    def __init__(self, spec, memory, env, global_nets=None):
+        super().__init__(spec, memory, env, global_nets)
+        self.sil = SelfImitation(self)
+
+    def sample(self) -> dict[str, torch.Tensor]:
+        """The rollout; its finished episodes also enter the SIL replay."""
+        batch = super().sample()
+        self.sil.add(batch)
+        return batch
+
+    def train(self) -> torch.Tensor:
+        if not self.schedule.due(self.memory):
+            return NAN
+        self.loss = self.sil.train(super().train())
+        return self.loss
