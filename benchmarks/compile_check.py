@@ -10,6 +10,9 @@ for the CPU) on the pieces that take a session's time, on one torch thread:
   losses, backward and Adam;
 - `sac_bmm`: the same step with both critics (and both targets) as one net whose layers are
   one batched matmul (`torch.baddbmm` over the two critics' stacked weights), eager;
+- `sac_compiled_nets`: the same step with each net's forward compiled on its own
+  (`net.forward = torch.compile(net.forward)`, what a per-net compile switch would do) and the
+  loss, backward and Adam eager; two untimed steps first, for the compiling;
 - `act`: the greedy forward of one observation through the DQN net under `torch.no_grad`, as
   acting does each step; `act_inference`: the same under `torch.inference_mode`, eager.
 
@@ -74,7 +77,7 @@ def dqn_step() -> Callable[[], torch.Tensor]:
     return step
 
 
-def sac_step(batched: bool = False) -> Callable[[], torch.Tensor]:
+def sac_step(batched: bool = False, compiled_nets: bool = False) -> Callable[[], torch.Tensor]:
     torch.manual_seed(0)
     h, b = SB3["net_arch"], SB3["batch_size"]
     actor = mlp(3, h, 2)
@@ -85,6 +88,8 @@ def sac_step(batched: bool = False) -> Callable[[], torch.Tensor]:
     optim = torch.optim.Adam(params, SB3["learning_rate"])
     s, a, r, s2 = torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b, 1), torch.randn(b, 3)
     alpha = 0.2
+    for net in (actor, *critics, *targets) if compiled_nets else ():
+        net.forward = torch.compile(net.forward)
 
     def q_values(nets, sa: torch.Tensor) -> torch.Tensor:
         return nets(sa) if batched else torch.stack([net(sa) for net in nets])
@@ -99,6 +104,8 @@ def sac_step(batched: bool = False) -> Callable[[], torch.Tensor]:
         optim_step(optim, params, loss)
         return loss.detach()
 
+    for _ in range(2 if compiled_nets else 0):
+        step()
     return step
 
 
@@ -118,10 +125,11 @@ PIECES: dict[str, tuple[Callable[[], Callable], bool]] = {
     "dqn": (dqn_step, True),
     "sac": (sac_step, True),
     "sac_bmm": (lambda: sac_step(batched=True), False),
+    "sac_compiled_nets": (lambda: sac_step(compiled_nets=True), False),
     "act": (act_step, True),
     "act_inference": (lambda: act_step(torch.inference_mode), False),
 }
-BASE = {"sac_bmm": "sac", "act_inference": "act"}  # the piece a variant is compared with
+BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "act_inference": "act"}  # a variant's reference piece
 
 
 def _timed(fn: Callable[[], torch.Tensor], n: int) -> float:
@@ -138,7 +146,7 @@ def measure(names: list[str], steps: int, rounds: int, compile_too: bool = True)
     first: dict[str, float] = {}
     for name in names:
         build, compiled = PIECES[name]
-        sides[f"{name} eager"] = build()
+        sides[f"{name} eager" if compiled else name] = build()
         if compiled and compile_too:
             fn = torch.compile(build())
             first[f"{name} compiled"] = _timed(fn, 2)
@@ -156,7 +164,7 @@ def report(results: dict[str, dict[str, float]], horizon: int) -> list[str]:
         total = r["first_s"] + r["ms"] * horizon / 1e3
         lines.append(f"{side:18s} {r['ms']:10.3f} {r['first_s']:16.2f} {total:26.1f}")
     for side, r in results.items():
-        name = side.rsplit(" ", 1)[0]
+        name = side.split(" ")[0]
         ref = f"{BASE.get(name, name)} eager"
         if side != ref and ref in results:  # a variant alone (--pieces sac_bmm) has no reference
             lines.append(f"{side}: {results[ref]['ms'] / r['ms']:.2f}x the speed of {ref} per call")

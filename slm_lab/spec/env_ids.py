@@ -63,6 +63,18 @@ def playground_tasks() -> frozenset[str] | None:
     return frozenset(registry.ALL_ENVS)
 
 
+def playground_tasks_missing_assets() -> frozenset[str]:
+    """The Playground tasks that cannot load yet: its locomotion and manipulation tasks load robot
+    models from mujoco_menagerie, which playground would clone from GitHub on the task's first
+    load; the lab downloads nothing at run time, so that clone is a set-up step."""
+    from mujoco_playground import registry
+    from mujoco_playground._src import mjx_env
+
+    if mjx_env.MENAGERIE_PATH.exists():
+        return frozenset()
+    return frozenset(registry.locomotion.ALL_ENVS) | frozenset(registry.manipulation.ALL_ENVS)
+
+
 def _check_playground_id(env_id: str) -> None:
     tasks = playground_tasks()
     if tasks is None:
@@ -70,6 +82,8 @@ def _check_playground_id(env_id: str) -> None:
     task = env_id.removeprefix(PLAYGROUND_PREFIX)
     if task not in tasks:
         raise SpecError(f"unknown MuJoCo Playground task '{task}'{did_you_mean(task, tasks)}", key_path="env.name")
+    if task in playground_tasks_missing_assets():
+        raise unsupported.UnsupportedSpecError("playground_assets", f"env '{env_id}'", key_path="env.name")
 
 
 def is_entry_point(env_name: str) -> bool:

@@ -36,6 +36,12 @@ REASONS = {
         "(PyPI 'playground': jax, brax, mujoco-mjx), which is not installed",
         "pip install -e '.[playground]' (JAX on the CPU; playground[cuda] for a GPU), or a gymnasium "
         "MuJoCo v5 task such as HalfCheetah-v5"),
+    "playground_assets": Reason(
+        "MuJoCo Playground's locomotion and manipulation tasks load robot models from "
+        "mujoco_menagerie, which is not fetched yet (playground would clone it from GitHub on first "
+        "use; the lab downloads nothing during a run)",
+        "a one-time fetch: python -c 'from mujoco_playground._src import mjx_env; "
+        "mjx_env.ensure_menagerie_exists()', or a DM Control task such as playground/CheetahRun"),
     "no_gymnasium_equivalent": Reason(
         "Roboschool and pybullet are unmaintained, and gymnasium has no task like this one (their "
         "HalfCheetah, Hopper, Walker2d, Ant, Humanoid, InvertedPendulum, InvertedDoublePendulum and "

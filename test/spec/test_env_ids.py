@@ -57,10 +57,21 @@ def test_ids_that_cannot_exist_here_say_why(env_id, reason, monkeypatch):
 
 def test_playground_task_names_are_checked_where_the_extra_is_installed(monkeypatch):
     monkeypatch.setattr(env_ids, "playground_tasks", lambda: frozenset({"CartpoleBalance", "CheetahRun"}))
+    monkeypatch.setattr(env_ids, "playground_tasks_missing_assets", frozenset)
     assert map_env_id("playground/CartpoleBalance") == "playground/CartpoleBalance"
     with pytest.raises(SpecError, match="unknown MuJoCo Playground task 'CartpoleBalanse'.*CartpoleBalance") as info:
         map_env_id("playground/CartpoleBalanse")
     assert not isinstance(info.value, UnsupportedSpecError) and info.value.key_path == "env.name"
+
+
+def test_a_playground_task_whose_robot_models_are_not_fetched_says_how_to_fetch_them(monkeypatch):
+    monkeypatch.setattr(env_ids, "playground_tasks", lambda: frozenset({"CheetahRun", "Go1Getup"}))
+    monkeypatch.setattr(env_ids, "playground_tasks_missing_assets", lambda: frozenset({"Go1Getup"}))
+    assert map_env_id("playground/CheetahRun") == "playground/CheetahRun"
+    with pytest.raises(UnsupportedSpecError, match="cannot run here \\(playground_assets\\): env 'playground/Go1Getup': "
+                       ".*mujoco_menagerie.*ensure_menagerie_exists") as info:
+        map_env_id("playground/Go1Getup")
+    assert info.value.key_path == "env.name"
 
 
 def test_unknown_id_is_not_called_unsupported():
