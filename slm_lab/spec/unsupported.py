@@ -57,10 +57,11 @@ REASONS = {
         "env.num_envs copies of one env, or one spec per agent"),
     "not_in_original": Reason(
         "the original lab (book or v5) has no such class, so its own spec could not run there either",
-        "the class it grew out of (DQN for HydraDQN)"),
+        "the class it grew out of (DQN for HydraDQN; Normal for NormalTanh, Brax's tanh-squashed "
+        "Gaussian, which v5's ppo_playground_humanoid names and its code never had)"),
 }
-# class names the original's specs use that the original never had
-NOT_IN_ORIGINAL = {"algorithm": {"HydraDQN"}}
+# (section, key) of agent: class names the original's specs use that the original never had
+NOT_IN_ORIGINAL = {("algorithm", "name"): {"HydraDQN"}, ("algorithm", "action_pdtype"): {"NormalTanh"}}
 _OLD_UNITY_NAMES = {"gridworld", "3dball", "2dball", "tennis"}
 
 
@@ -112,8 +113,9 @@ def check_components(agent: Any) -> None:
     """Component classes the original lab never had (its specs name them all the same)."""
     if not isinstance(agent, dict):
         return
-    for kind, names in NOT_IN_ORIGINAL.items():
+    for (kind, key), names in NOT_IN_ORIGINAL.items():
         component = agent.get(kind)
-        name = component.get("name") if isinstance(component, dict) else None
+        name = component.get(key) if isinstance(component, dict) else None
         if isinstance(name, str) and name in names:
-            raise UnsupportedSpecError("not_in_original", f"{kind} '{name}'", f"agent.{kind}.name")
+            subject = f"{kind} '{name}'" if key == "name" else f"{key} '{name}'"
+            raise UnsupportedSpecError("not_in_original", subject, f"agent.{kind}.{key}")

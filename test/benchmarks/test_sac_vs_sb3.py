@@ -23,3 +23,15 @@ def test_lab_side_is_sb3s_defaults():
 def test_floor_parts_run():
     assert bench_util.env_alone(sac_vs_sb3.lab_spec(50)["env"], 50, seed=0) > 0
     assert sac_vs_sb3.nets_alone(110) > 0  # 110 acting forwards, 10 gradient steps
+
+
+def test_bf16_check_sets_the_precision_of_every_net_and_trains(monkeypatch):
+    import bf16_sac
+    from slm_lab.agent.net import net_util
+
+    spec = bf16_sac.with_precision(sac_vs_sb3.lab_spec(150), "bfloat16")
+    assert load_spec_dict(spec).agent.net.precision == "bfloat16"
+    monkeypatch.setattr(net_util, "has_native_bf16", lambda device: True)  # what --emulate does
+    _, session = bench_util.timed_session(spec, seed=0)
+    algorithm = session.agent.algorithm
+    assert all(net.bf16 for net in (algorithm.net, algorithm.q1_net, algorithm.q2_net))

@@ -89,6 +89,14 @@ def test_class_the_original_never_had_cannot_run_here():
     assert (info.value.reason, info.value.key_path) == ("not_in_original", "agent.algorithm.name")
 
 
+def test_an_action_pdtype_the_original_never_had_cannot_run_here():
+    # v5's ppo_playground_humanoid names Brax's NormalTanh, which v5's code never implemented
+    spec = v5_spec(agent={**AGENT, "algorithm": {"name": "PPO", "action_pdtype": "NormalTanh"}})
+    with pytest.raises(UnsupportedSpecError, match="action_pdtype 'NormalTanh'.*Normal for NormalTanh") as info:
+        normalize_spec(spec, "s")
+    assert (info.value.reason, info.value.key_path) == ("not_in_original", "agent.algorithm.action_pdtype")
+
+
 def test_body_unknown_key_is_error():
     with pytest.raises(SpecError, match="unknown key 'nun'.*did you mean 'num'"):
         normalize_spec(v4_spec(body={"product": "outer", "nun": 1}), "s")

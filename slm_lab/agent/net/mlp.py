@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 import torch
 from pydantic import field_validator
 from torch import nn
@@ -18,6 +20,8 @@ class MLPNet(Net):
 
     out_dim int: forward returns a tensor; out_dim list (e.g. [dim, dim] for a Gaussian's
     loc and scale, or [n_actions, 1] for a shared actor-critic): a list of tensors.
+    `precision` "bfloat16" runs the hidden layers under torch.autocast in bfloat16, as ConvNet
+    does; the heads, weights, gradients and optimiser state stay float32.
     """
 
     class Spec(LayersSpec):
@@ -28,6 +32,7 @@ class MLPNet(Net):
         # in the lab's own a2c_gae_cartpole spec; the original MLPNet never read it (only
         # ConvNet scales pixels by 1/255), so it is accepted, and warned about, as a no-op
         normalize: bool = False
+        precision: Literal["float32", "bfloat16"] = "float32"
 
         @field_validator("normalize")
         @classmethod
@@ -44,6 +49,7 @@ class MLPNet(Net):
         self.body = nn.Sequential(*[layer for d_in, d_out in zip(dims[:-1], dims[1:])
                                     for layer in self._hid_layer(d_in, d_out)])
         self.heads = self.build_heads(dims[-1])
+        self.bf16 = net_util.autocast_bf16(net_spec.precision, self.device, type(self).__name__)
         self.init_weights()
         self.to(self.device)
 
@@ -54,4 +60,8 @@ class MLPNet(Net):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
         x = x.flatten(start_dim=x.dim() - self.in_ndim)
-        return self.head_outputs(self.body(x))
+        if not self.bf16:
+            return self.head_outputs(self.body(x))
+        with torch.autocast(self.device.type, dtype=torch.bfloat16):
+            z = self.body(x)
+        return self.head_outputs(z.float())  # heads in float32: values and log-probs keep full precision

@@ -135,3 +135,28 @@ def test_log_std_init_keeps_the_heads_of_a_1d_action_or_a_shared_net(out_dim):
 def test_fractional_update_frequency_is_accepted():
     assert make_spec(update_frequency=0.9).update_frequency == 0.9
     assert make_spec(update_frequency=100).update_frequency == 100
+
+
+def test_bfloat16_precision_runs_the_hidden_layers_in_bfloat16_and_keeps_float32_heads(monkeypatch):
+    monkeypatch.setattr(net_util, "has_native_bf16", lambda device: True)  # as on a CPU with AMX
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(hid_layers=[32, 32], precision="bfloat16"), 4, [2, 1])
+    x = torch.randn(16, 4)
+    pi, v = net(x)
+    assert pi.dtype == v.dtype == torch.float32
+    with torch.no_grad():
+        body = net.body(x)  # float32: autocast is the net's forward's own
+        reference = net.heads[0](body)
+    assert torch.allclose(pi, reference, atol=0.05 * float(reference.abs().max()))  # 8 mantissa bits
+    assert not torch.equal(pi, reference)  # the hidden products did run in bfloat16
+    (pi.sum() + v.sum()).backward()
+    assert all(p.dtype == torch.float32 and p.grad.dtype == torch.float32 for p in net.parameters())
+
+
+def test_bfloat16_mlp_runs_float32_with_a_warning_where_the_device_emulates_it(monkeypatch, caplog):
+    monkeypatch.setattr(net_util, "has_native_bf16", lambda device: False)
+    torch.manual_seed(0)
+    net = MLPNet(make_spec(hid_layers=[32], precision="bfloat16"), 4, 2)
+    x = torch.randn(3, 4)
+    assert torch.equal(net(x), net.heads[0](net.body(x)))
+    assert "precision bfloat16 needs a device that computes bfloat16 natively" in caplog.text
