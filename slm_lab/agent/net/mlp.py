@@ -60,7 +60,7 @@ class MLPNet(Net):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor | list[torch.Tensor]:
         x = x.flatten(start_dim=x.dim() - self.in_ndim)
-        if not self.bf16:
+        if not self.bf16:  # no autocast context at all: acting calls this once a step
             return self.head_outputs(self.body(x))
         with torch.autocast(self.device.type, dtype=torch.bfloat16):
             z = self.body(x)
