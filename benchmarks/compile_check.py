@@ -164,7 +164,7 @@ def report(results: dict[str, dict[str, float]], horizon: int) -> list[str]:
         total = r["first_s"] + r["ms"] * horizon / 1e3
         lines.append(f"{side:18s} {r['ms']:10.3f} {r['first_s']:16.2f} {total:26.1f}")
     for side, r in results.items():
-        name = side.split(" ")[0]
+        name = side.rsplit(" ", 1)[0]
         ref = f"{BASE.get(name, name)} eager"
         if side != ref and ref in results:  # a variant alone (--pieces sac_bmm) has no reference
             lines.append(f"{side}: {results[ref]['ms'] / r['ms']:.2f}x the speed of {ref} per call")
