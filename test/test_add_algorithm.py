@@ -42,14 +42,14 @@ class MeanBaselineReinforce(Algorithm):
     @torch.no_grad()
     def act(self, state):
         a = self.algorithm_spec
-        pdparam = self.net(torch.from_numpy(state))
+        pdparam = self.net(self.as_input(state))
         return policy_util.sample_action(
-            a.action_policy, a.action_pdtype, self.env.action_space, pdparam, float("nan")).numpy()
+            a.action_policy, a.action_pdtype, self.env.action_space, pdparam, float("nan")).cpu().numpy()
 
     def train(self):
         if not self.schedule.due(self.memory):
             return NAN
-        a, batch = self.algorithm_spec, self.memory.sample()
+        a, batch = self.algorithm_spec, self.to_device(self.memory.sample())
         valid = batch["valid"]  # OnPolicyReplay: the steps of finished episodes
         rets = math_util.calc_returns(batch["rewards"], batch["dones"], a.gamma)[valid]
         advs = rets - self.baseline

@@ -138,11 +138,11 @@ class ActorCritic(Algorithm):
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
         a = self.algorithm_spec
-        x = torch.from_numpy(state)
+        x = self.as_input(state)
         pdparam = self.forward(x)[0] if self.shared else self.net(x)
         action = policy_util.sample_action(
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
-        return action.numpy()
+        return action.cpu().numpy()
 
     @torch.no_grad()
     def calc_next_v(self, batch: dict[str, torch.Tensor], v_preds: torch.Tensor) -> torch.Tensor:
@@ -212,13 +212,13 @@ class ActorCritic(Algorithm):
             getattr(self, k).load_state_dict(v)
 
     def sample(self) -> dict[str, torch.Tensor]:
-        """The on-policy batch, (T, num_envs, ...) tensors."""
+        """The on-policy batch, (T, num_envs, ...) tensors on the CPU."""
         return self.memory.sample()
 
     def train(self) -> torch.Tensor:
         if not self.schedule.due(self.memory):
             return NAN
-        batch = self.sample()
+        batch = self.to_device(self.sample())
         valid = batch.get("valid")  # an episodic memory's steps of finished episodes
         pdparam, raw_v = self.forward(batch["states"])
         advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v.detach()))

@@ -83,6 +83,21 @@ class Algorithm(ABC):
         self.optims[name] = NetOptim(net, optim, lr_scheduler, self.clock, net_spec.clip_grad_val, global_net)
         return net
 
+    @property
+    def device(self) -> torch.device:
+        """Where the nets are (net.gpu): states and batches go there, actions come back to numpy."""
+        return self.net.device
+
+    def as_input(self, state: np.ndarray) -> torch.Tensor:
+        """The env's batched state as a net input on the nets' device."""
+        return torch.from_numpy(state).to(self.device)
+
+    def to_device(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """A memory's batch (on the CPU) on the nets' device."""
+        if self.device.type == "cpu":
+            return batch
+        return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+
     def metrics(self) -> dict[str, float]:
         """Values for the session dataframe; read only at checkpoints (they may sync a device)."""
         lr = next(iter(self.optims.values())).optim.param_groups[0]["lr"] if self.optims else float("nan")

@@ -62,7 +62,7 @@ class PPO(ActorCritic):
     @torch.no_grad()
     def rollout_batch(self) -> dict[str, torch.Tensor]:
         """The rollout flattened to (T · num_envs, ...) with advantages, targets and π_old's log-probs."""
-        batch = self.sample()
+        batch = self.to_device(self.sample())
         pdparam, raw_v = self.forward(batch["states"])
         advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v))
         pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)
@@ -93,7 +93,7 @@ class PPO(ActorCritic):
             return NAN
         a, data = self.algorithm_spec, self.rollout_batch()
         n = data["advs"].shape[0]
-        total, count = torch.zeros(()), 0
+        total, count = torch.zeros((), device=self.device), 0
         # one minibatch of the whole rollout needs no shuffle (its losses are means), and its
         # advantages, the same every epoch, are standardised once; the percentile scale moves
         # with every minibatch, as in the original
@@ -103,7 +103,7 @@ class PPO(ActorCritic):
             data["advs"] = self.normalize_advs(data["advs"])
         for _ in range(a.training_epoch):
             parts = [data] if whole else ({k: v[idx] for k, v in data.items()}
-                                          for idx in torch.randperm(n).split(a.minibatch_size))
+                                          for idx in torch.randperm(n, device=self.device).split(a.minibatch_size))
             for mb in parts:
                 total += self.step_nets(*self.calc_minibatch_loss(mb, normalize=not once))
                 count += 1

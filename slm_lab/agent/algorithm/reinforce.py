@@ -34,15 +34,15 @@ class Reinforce(Algorithm):
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
         a = self.algorithm_spec
-        pdparam = self.net(torch.from_numpy(state))
+        pdparam = self.net(self.as_input(state))
         action = policy_util.sample_action(
             a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
-        return action.numpy()
+        return action.cpu().numpy()
 
     def train(self) -> torch.Tensor:
         if not self.schedule.due(self.memory):
             return NAN
-        a, batch = self.algorithm_spec, self.memory.sample()
+        a, batch = self.algorithm_spec, self.to_device(self.memory.sample())
         valid = batch.get("valid", torch.ones_like(batch["dones"]))  # steps of finished episodes
         rets = math_util.calc_returns(batch["rewards"], batch["dones"], a.gamma)[valid]
         if a.center_return:

@@ -93,9 +93,9 @@ class SoftActorCritic(Algorithm):
         super().__init__(spec, memory, env, global_nets)
         a = self.algorithm_spec
         self.is_discrete = env.is_discrete
-        self._init_action_scale(env.action_space)
         self.net = self.add_net("net", spec.agent.net, env.state_dim,
                                 policy_util.get_pdparam_dim(a.action_pdtype, env.action_space))
+        self._init_action_scale(env.action_space)
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
@@ -109,7 +109,7 @@ class SoftActorCritic(Algorithm):
     def _init_action_scale(self, space) -> None:
         if self.is_discrete:
             return
-        low, high = torch.as_tensor(space.low), torch.as_tensor(space.high)
+        low, high = (torch.as_tensor(b, device=self.device) for b in (space.low, space.high))
         self.action_center, self.action_scale = (high + low) / 2, (high - low) / 2
 
     def _critic_dims(self, env) -> tuple[int | tuple, int]:
@@ -137,7 +137,7 @@ class SoftActorCritic(Algorithm):
             self.target_entropy = self.discrete_entropy_ratio * math.log(env.action_dim)
         else:
             self.target_entropy = -float(env.action_dim)
-        self.log_alpha = torch.zeros(1, requires_grad=True)
+        self.log_alpha = torch.zeros(1, device=self.device, requires_grad=True)
         self.alpha = self.log_alpha.detach().exp()
         self.alpha_optim = net_util.get_optim(self.log_alpha, alpha_optim_spec(net_spec.optim_spec, a.alpha_lr))
 
@@ -155,8 +155,8 @@ class SoftActorCritic(Algorithm):
     def act(self, state: np.ndarray) -> np.ndarray:
         if self.clock.frame < self.schedule.start:
             return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
-        u = self.action_pd(torch.from_numpy(state)).sample()
-        return (u if self.is_discrete else self.squash(u)).numpy()
+        u = self.action_pd(self.as_input(state)).sample()
+        return (u if self.is_discrete else self.squash(u)).cpu().numpy()
 
     # --- losses ---
 
@@ -221,9 +221,9 @@ class SoftActorCritic(Algorithm):
     def train(self) -> torch.Tensor:
         if not self.schedule.due(self.memory):
             return NAN
-        total = torch.zeros(())
+        total = torch.zeros((), device=self.device)
         for batch in self.memory.sample_batches(self.schedule.iters):
-            total += self.train_step(batch)
+            total += self.train_step(self.to_device(batch))
         self.loss = total / self.schedule.iters
         return self.loss
 

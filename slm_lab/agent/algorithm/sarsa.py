@@ -47,12 +47,6 @@ class SARSA(Algorithm):
 
     def init_nets(self, net_spec, in_dim, out_dim: int) -> None:
         self.net = self.add_net("net", net_spec, in_dim, out_dim)
-        self.device = self.net.device
-
-    def to_device(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        if self.device.type == "cpu":
-            return batch
-        return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
 
     def policy(self, q: torch.Tensor) -> torch.Tensor:
         """Actions of the action policy over Q-values (epsilon_greedy, boltzmann...)."""
@@ -62,7 +56,7 @@ class SARSA(Algorithm):
 
     @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
-        q = self.net(torch.from_numpy(state).to(self.device))
+        q = self.net(self.as_input(state))
         return self.policy(q).cpu().numpy()
 
     def next_actions(self, batch: dict[str, torch.Tensor], next_q: torch.Tensor) -> torch.Tensor:

@@ -48,9 +48,9 @@ class SelfImitation:
         if not self.replay.ready:
             return loss
         alg = self.algorithm
-        a, total = alg.algorithm_spec, torch.zeros(())
+        a, total = alg.algorithm_spec, torch.zeros((), device=alg.device)
         for _ in range(a.training_iter):
-            batch = self.replay.sample()
+            batch = alg.to_device(self.replay.sample())
             for _ in range(a.training_batch_iter):
                 pdparam, raw_v = alg.forward(batch["states"])
                 pd = policy_util.init_action_pd(a.action_pdtype, alg.env.action_space, pdparam)
