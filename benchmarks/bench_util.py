@@ -133,20 +133,30 @@ def floor_line(label: str, env_s: float, nets_s: float, lab_walls: Sequence[floa
 
 
 def main_with_floor(label: str, description: str, default_steps: int, steps_help: str, run_lab: Callable,
-                    run_sb3: Callable, env_spec: Callable[[int], dict], nets_alone: Callable[[int], float]) -> None:
+                    run_sb3: Callable, env_spec: Callable[[int], dict], nets_alone: Callable[[int], float],
+                    run_lab_compiled: Callable | None = None) -> None:
     """The command line of a one-env benchmark against SB3: both sides per seed, then its floor
-    (`env_spec(steps)` stepped alone, `nets_alone(steps)`), the table, the ratio and the floor line."""
+    (`env_spec(steps)` stepped alone, `nets_alone(steps)`), the table, the ratio and the floor line.
+    `run_lab_compiled`: a third side behind `--compile`, the lab with its spec's `compile` key on."""
     parser = argparse.ArgumentParser(description=description)
     add_seed_flags(parser)
     parser.add_argument("--steps", type=int, default=default_steps, help=steps_help)
     add_flush_denormal_flag(parser)
+    if run_lab_compiled is not None:
+        parser.add_argument("--compile", action="store_true",
+                            help="a third side: the lab with agent.algorithm.compile true (its compiling timed in)")
     args = parser.parse_args()
     pin_one_thread()
-    results = run_sides(args, (("slm_lab", run_lab), ("sb3", run_sb3)), args.steps)
+    sides = [("slm_lab", run_lab), ("sb3", run_sb3)]
+    if getattr(args, "compile", False):
+        sides.insert(1, ("compiled", run_lab_compiled))
+    results = run_sides(args, sides, args.steps)
     torch.set_flush_denormal(True)
     env_s = env_alone(env_spec(args.steps), args.steps, args.first_seed)
     nets_s = nets_alone(args.steps)
     print_sides(results, args.steps)
     lab_walls, sb3_walls = [w for w, _ in results["slm_lab"]], [w for w, _ in results["sb3"]]
     print(wall_ratio_line(label, lab_walls, sb3_walls))
+    if "compiled" in results:
+        print(wall_ratio_line(label, lab_walls, [w for w, _ in results["compiled"]], peer="slm_lab eager"))
     print(floor_line(label, env_s, nets_s, lab_walls, sb3_walls))

@@ -13,6 +13,10 @@ for the CPU) on the pieces that take a session's time, on one torch thread:
 - `sac_compiled_nets`: the same step with each net's forward compiled on its own
   (`net.forward = torch.compile(net.forward)`, what a per-net compile switch would do) and the
   loss, backward and Adam eager; two untimed steps first, for the compiling;
+- `sac_lab`: the lab's own SAC gradient step (`SoftActorCritic.train_step`: both critics, the
+  actor, α and the polyak update) with SB3's Pendulum defaults on a random batch;
+  `sac_lab_compile`: the same agent with the spec key `compile: true`, whose critics' loss
+  torch.compile builds (its first two calls, the compiling, timed apart);
 - `act`: the greedy forward of one observation through the DQN net under `torch.no_grad`, as
   acting does each step; `act_inference`: the same under `torch.inference_mode`, eager.
 
@@ -33,7 +37,7 @@ import numpy as np
 import torch
 from bench_util import mlp, optim_step, pin_one_thread
 from dqn_vs_sb3 import ZOO
-from sac_vs_sb3 import SB3, squashed_sample
+from sac_vs_sb3 import SB3, lab_spec, squashed_sample
 from torch import nn
 from torch.nn import functional as F
 
@@ -109,6 +113,23 @@ def sac_step(batched: bool = False, compiled_nets: bool = False) -> Callable[[],
     return step
 
 
+def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+    from slm_lab.agent.agent import Agent
+    from slm_lab.env import make_env
+    from slm_lab.lib import util
+    from slm_lab.spec.validate import load_spec_dict
+
+    util.set_random_seed(0)
+    d = lab_spec(1000)
+    d["agent"]["algorithm"]["compile"] = compile_key
+    spec = load_spec_dict(d)
+    alg = Agent(spec, make_env(spec.env, 0)).algorithm
+    b = SB3["batch_size"]
+    batch = {"states": torch.randn(b, 3), "actions": torch.rand(b, 1) * 4 - 2, "rewards": torch.randn(b),
+             "next_states": torch.randn(b, 3), "terminateds": torch.zeros(b, dtype=torch.bool)}
+    return lambda: alg.train_step(batch)
+
+
 def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
     q = mlp(4, [256, 256], 2)
     obs = torch.randn(1, 4)
@@ -121,15 +142,19 @@ def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
 
 
 PIECES: dict[str, tuple[Callable[[], Callable], bool]] = {
-    # name: (builder, compiled too)
-    "dqn": (dqn_step, True),
-    "sac": (sac_step, True),
-    "sac_bmm": (lambda: sac_step(batched=True), False),
-    "sac_compiled_nets": (lambda: sac_step(compiled_nets=True), False),
-    "act": (act_step, True),
-    "act_inference": (lambda: act_step(torch.inference_mode), False),
+    # name: (builder, how): "both" eager and under torch.compile; "eager" alone; "self" compiles
+    # itself at its first calls, which are timed apart
+    "dqn": (dqn_step, "both"),
+    "sac": (sac_step, "both"),
+    "sac_bmm": (lambda: sac_step(batched=True), "eager"),
+    "sac_compiled_nets": (lambda: sac_step(compiled_nets=True), "eager"),
+    "sac_lab": (lambda: lab_sac_step(False), "eager"),
+    "sac_lab_compile": (lambda: lab_sac_step(True), "self"),
+    "act": (act_step, "both"),
+    "act_inference": (lambda: act_step(torch.inference_mode), "eager"),
 }
-BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "act_inference": "act"}  # a variant's reference piece
+# a variant's reference piece
+BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "sac_lab_compile": "sac_lab", "act_inference": "act"}
 
 
 def _timed(fn: Callable[[], torch.Tensor], n: int) -> float:
@@ -145,9 +170,14 @@ def measure(names: list[str], steps: int, rounds: int, compile_too: bool = True)
     sides: dict[str, Callable] = {}
     first: dict[str, float] = {}
     for name in names:
-        build, compiled = PIECES[name]
-        sides[f"{name} eager" if compiled else name] = build()
-        if compiled and compile_too:
+        build, how = PIECES[name]
+        if how == "self":
+            if compile_too:
+                sides[name] = build()
+                first[name] = _timed(sides[name], 2)
+            continue
+        sides[f"{name} eager" if how == "both" else name] = build()
+        if how == "both" and compile_too:
             fn = torch.compile(build())
             first[f"{name} compiled"] = _timed(fn, 2)
             sides[f"{name} compiled"] = fn
@@ -165,7 +195,8 @@ def report(results: dict[str, dict[str, float]], horizon: int) -> list[str]:
         lines.append(f"{side:18s} {r['ms']:10.3f} {r['first_s']:16.2f} {total:26.1f}")
     for side, r in results.items():
         name = side.rsplit(" ", 1)[0]
-        ref = f"{BASE.get(name, name)} eager"
+        base = BASE.get(name, name)
+        ref = f"{base} eager" if f"{base} eager" in results else base
         if side != ref and ref in results:  # a variant alone (--pieces sac_bmm) has no reference
             lines.append(f"{side}: {results[ref]['ms'] / r['ms']:.2f}x the speed of {ref} per call")
     return lines

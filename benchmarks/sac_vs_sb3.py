@@ -12,10 +12,11 @@ the same shapes — the acting forward passes, and per gradient step the target 
 target critics), both critics' loss, backward and Adam, the actor's loss through the critics, α's
 step and the polyak update. No implementation of SAC's math on these nets does less work, so
 `peer / floor` bounds the speed-up over SB3 that any change of code, short of changing the
-arithmetic (precision, fewer FLOPs), can reach.
+arithmetic (precision, fewer FLOPs), can reach. `--compile` adds a third side: the lab with
+`agent.algorithm.compile: true`, its compiling timed in its wall.
 
     pip install -e '.[benchmark]'
-    python benchmarks/sac_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps 5000]
+    python benchmarks/sac_vs_sb3.py [--seeds 3] [--first-seed 0] [--steps 5000] [--compile]
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ SB3 = {"learning_rate": 3e-4, "buffer_size": 1_000_000, "learning_starts": 100, 
        "tau": 0.005, "gamma": 0.99, "train_freq": 1, "gradient_steps": 1, "net_arch": [256, 256]}
 
 
-def lab_spec(steps: int) -> dict:
-    """SB3 in the lab's keys; SB3 clamps neither α nor the gradient norm."""
+def lab_spec(steps: int, compile_key: bool = False) -> dict:
+    """SB3 in the lab's keys; SB3 clamps neither α nor the gradient norm. `compile_key`: the
+    critics' loss built by torch.compile (`agent.algorithm.compile`)."""
     net = {"type": "MLPNet", "hid_layers": SB3["net_arch"], "hid_layers_activation": "relu",
            "clip_grad_val": None, "loss_spec": {"name": "MSELoss"},
            "optim_spec": {"name": "Adam", "lr": SB3["learning_rate"]},
@@ -44,7 +46,7 @@ def lab_spec(steps: int) -> dict:
                   "algorithm": {"name": "SoftActorCritic", "action_pdtype": "Normal", "gamma": SB3["gamma"],
                                 "training_frequency": SB3["train_freq"], "training_iter": SB3["gradient_steps"],
                                 "training_start_step": SB3["learning_starts"],
-                                "log_alpha_min": None, "log_alpha_max": None},
+                                "log_alpha_min": None, "log_alpha_max": None, "compile": compile_key},
                   "memory": {"name": "Replay", "batch_size": SB3["batch_size"], "max_size": SB3["buffer_size"]},
                   "net": net},
         "env": {"name": ENV, "num_envs": 1, "max_frame": steps},
@@ -63,8 +65,8 @@ def greedy_policy(alg):
     return act
 
 
-def run_lab(seed: int, steps: int) -> tuple[float, float]:
-    wall, session = timed_session(lab_spec(steps), seed)
+def run_lab(seed: int, steps: int, compile_key: bool = False) -> tuple[float, float]:
+    wall, session = timed_session(lab_spec(steps, compile_key), seed)
     return wall, evaluate(greedy_policy(session.agent.algorithm), seed, ENV)
 
 
@@ -137,7 +139,8 @@ def nets_alone(steps: int) -> float:
 
 def main() -> None:
     main_with_floor("sac", __doc__.splitlines()[0], 5_000, "env steps a run", run_lab, run_sb3,
-                    lambda steps: lab_spec(steps)["env"], nets_alone)
+                    lambda steps: lab_spec(steps)["env"], nets_alone,
+                    run_lab_compiled=lambda seed, steps: run_lab(seed, steps, compile_key=True))
 
 
 if __name__ == "__main__":

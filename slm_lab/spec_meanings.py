@@ -54,6 +54,9 @@ MEANINGS = {
     "algorithm": {
         "alpha_lr": "SAC/CrossQ: learning rate of the entropy temperature alpha (null: the actor's)",
         "spectral_norm": "SAC/CrossQ: spectral norm on each critic's penultimate Linear layer",
+        "compile": ("SAC/CrossQ: build the critics' loss (and its backward) as one `torch.compile` graph, for "
+                    "devices where kernel launches are the cost; 1.11× a gradient step but no whole-run gain on a "
+                    "2-core CPU (README, Benchmarks); needs a C++ compiler; rounding differs from eager"),
         "name": "the algorithm class",
         "action_pdtype": ("action distribution: `Categorical`, `Argmax`, `GumbelSoftmax` (Discrete); `Normal`, "
                           "`Beta`, `MultivariateNormal`, `Gumbel` (Box); `default` picks Categorical or Normal"),

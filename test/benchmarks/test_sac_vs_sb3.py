@@ -15,6 +15,7 @@ def test_lab_side_is_sb3s_defaults():
     a, net = spec.agent.algorithm, spec.agent.net
     assert (a.name, a.training_iter, a.training_start_step, a.gamma) == ("SoftActorCritic", 1, 100, 0.99)
     assert a.log_alpha_min is None and a.log_alpha_max is None  # SB3 clamps no α
+    assert a.compile is False  # eager unless --compile adds the compiled side
     assert (spec.agent.memory.batch_size, spec.agent.memory.max_size) == (256, 1_000_000)
     assert net.hid_layers == [256, 256] and net.optim_spec["lr"] == 3e-4 and net.polyak_coef == 0.005
     assert (spec.env.name, spec.env.num_envs) == ("Pendulum-v1", 1)

@@ -26,6 +26,7 @@ from slm_lab.agent.algorithm.reinforce import Reinforce
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
 from slm_lab.agent.net.base import actor_critic_specs
+from slm_lab.agent.net.optim_step import step_jointly
 from slm_lab.lib import math_util
 
 
@@ -238,11 +239,5 @@ class ActorCritic(Algorithm):
         if self.shared:
             self.grad_norm = self.optims["net"].step(loss)
         else:
-            actor, critic = self.optims["net"], self.optims["critic_net"]
-            actor.zero_grad()
-            critic.zero_grad()
-            # the nets share no parameter: one backward pass gives each the gradient of its own loss
-            loss.backward()
-            self.grad_norm = actor.apply(policy_loss)
-            critic.apply(val_loss)
+            self.grad_norm, _ = step_jointly([(self.optims["net"], policy_loss), (self.optims["critic_net"], val_loss)])
         return loss.detach()

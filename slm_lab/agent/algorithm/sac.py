@@ -20,19 +20,21 @@ net.update_frequency frames when update_type is "replace".
 from __future__ import annotations
 
 import math
+import os
+import shutil
 from typing import Literal
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
 from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
-from slm_lab.agent.net.optim_step import optim_step
+from slm_lab.agent.net.optim_step import optim_step, step_jointly
 from slm_lab.lib import logger, math_util
 
 log = logger.get_logger(__name__)
@@ -84,6 +86,19 @@ class SoftActorCritic(Algorithm):
         alpha_lr: float | None = Field(None, gt=0)  # None: the actor's optimiser lr
         symlog: bool = False  # critics' loss on symlog(Q) and symlog(y) (DreamerV3 compression)
         spectral_norm: bool = False  # on each critic's penultimate Linear (net.weights), as the original v5
+        # the critics' loss (target, both forwards and the losses, and its backward) as one
+        # torch.compile graph: fewer, fused kernels where launching them is the cost (a GPU),
+        # paid for by a compile at the first step; rounding differs from eager (README, Benchmarks)
+        compile: bool = False
+
+        @field_validator("compile")
+        @classmethod
+        def _cpp_compiler(cls, value: bool) -> bool:
+            """torch.compile's CPU backend builds C++: say so at load, not at the first update."""
+            if value and not any(shutil.which(cxx) for cxx in (os.environ.get("CXX", "g++"), "c++", "clang++")):
+                raise ValueError("torch.compile needs a C++ compiler (g++, c++ or clang++ on PATH, or $CXX); "
+                                 "none found: install one, or set compile: false")
+            return value
 
     # 'auto' H̄ = ratio · log|A|. Christodoulou 2019 uses 0.98; with the paper's sign of J_α that
     # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
@@ -99,6 +114,7 @@ class SoftActorCritic(Algorithm):
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
+        self.q_losses_fn = torch.compile(self.calc_q_losses) if self.algorithm_spec.compile else self.calc_q_losses
 
     def train_schedule(self) -> TrainSchedule:
         """training_iter gradient steps a training, one per frame (num_envs) by default."""
@@ -229,9 +245,8 @@ class SoftActorCritic(Algorithm):
 
     def train_step(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """Critics, then (every policy_delay steps) actor and alpha, then target nets."""
-        q1_loss, q2_loss = self.calc_q_losses(batch)
-        self.step("q1_net", q1_loss)
-        self.step("q2_net", q2_loss)
+        q1_loss, q2_loss = self.q_losses_fn(batch)
+        step_jointly([(self.optims["q1_net"], q1_loss), (self.optims["q2_net"], q2_loss)])
         loss = (q1_loss + q2_loss).detach()
         self.train_iter_count += 1
         if self.train_iter_count % self.algorithm_spec.policy_delay == 0:

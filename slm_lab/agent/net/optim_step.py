@@ -71,6 +71,18 @@ class NetOptim:
         return grad_norm
 
 
+def step_jointly(steps: list[tuple[NetOptim, torch.Tensor]]) -> list[float]:
+    """One gradient step of each (net, loss) from one backward pass of the losses' sum, for nets
+    that share no parameter (a separate actor and critic, SAC's twin critics): each net gets the
+    gradient of its own loss, as from its own `step`, in one autograd call. A compiled loss of
+    several nets (SAC's `compile`) is one autograd node, whose saved tensors a first net's
+    backward would free before the second's. Returns each net's grad norm before clipping."""
+    for optim, _ in steps:
+        optim.zero_grad()
+    sum(loss for _, loss in steps).backward(inputs=[p for optim, _ in steps for p in optim.params])
+    return [optim.apply(loss) for optim, loss in steps]
+
+
 def optim_step(optim: torch.optim.Optimizer) -> None:
     """optim.step(); plain Adam and AdamW (fused) and RMSprop (foreach) run their kernels from here.
 

@@ -1,11 +1,17 @@
+import copy
 import math
+import shutil
 from multiprocessing.reduction import ForkingPickler
 
+import numpy as np
 import pytest
 import torch
 from torch import distributions as D
 
 from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, symlog_loss, tanh_log_prob
+from slm_lab.lib.error import SpecError
+from slm_lab.spec.validate import load_spec_dict
+from test.agent.algorithm import test_crossq
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
 
 
@@ -119,3 +125,50 @@ def test_sac_with_symlog_and_spectral_norm_trains():
     agent = make_agent(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=400))
     train_agent(agent)
     assert agent.algorithm.clock.opt_step > 0 and torch.isfinite(agent.algorithm.loss)
+
+
+needs_cxx = pytest.mark.skipif(not any(shutil.which(c) for c in ("g++", "c++", "clang++")),
+                               reason="torch.compile's CPU backend needs a C++ compiler")
+
+
+@needs_cxx
+@pytest.mark.parametrize("name, env", [("SoftActorCritic", "Pendulum-v1"), ("CrossQ", "CartPole-v1")])
+def test_compile_builds_the_critic_loss_as_one_graph_with_eagers_numbers(name, env):
+    # inductor's own RNG draws other numbers than eager's: fallback_random makes the sampled
+    # next actions the same, so compiled and eager losses and gradients must agree to rounding
+    d = cartpole_spec({"name": name, "compile": True}, SAC_NET, SAC_MEMORY, max_frame=100, env=env)
+    if name == "CrossQ":
+        d["agent"]["critic_net"] = test_crossq.CRITIC
+    alg = make_agent(d).algorithm
+    n, dim = 32, int(np.prod(alg.env.state_dim))
+    batch = {"states": torch.randn(n, dim), "next_states": torch.randn(n, dim), "rewards": torch.randn(n),
+             "terminateds": torch.rand(n) < 0.1,
+             "actions": torch.randint(2, (n,)).float() if alg.is_discrete else torch.rand(n, 1) * 4 - 2}
+    torch._dynamo.utils.counters.clear()
+    sides = []
+    for fn in (alg.calc_q_losses, alg.q_losses_fn):
+        state = copy.deepcopy((alg.q1_net.state_dict(), alg.q2_net.state_dict()))  # batch renorm's statistics
+        torch.manual_seed(1)
+        with torch._inductor.config.patch(fallback_random=True):
+            losses = fn(batch)
+        sum(losses).backward()
+        sides.append([*losses, *(p.grad.clone() for q in (alg.q1_net, alg.q2_net) for p in q.parameters())])
+        alg.q1_net.load_state_dict(state[0]), alg.q2_net.load_state_dict(state[1])
+        for q in (alg.q1_net, alg.q2_net):
+            q.zero_grad(set_to_none=True)
+    for eager, compiled in zip(*sides):
+        torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-5)
+    assert dict(torch._dynamo.utils.counters["graph_break"]) == {}  # one graph: no Python between kernels
+
+
+@needs_cxx
+def test_sac_with_compile_learns_discrete_cartpole():
+    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "gamma": 0.99,
+                 "training_start_step": 500, "training_iter": 1, "compile": True}
+    assert learn(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=8000), seed=0) >= 100
+
+
+def test_compile_without_a_cpp_compiler_is_a_spec_error(monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda _: None)
+    with pytest.raises(SpecError, match=r"agent\.algorithm\.compile.*C\+\+ compiler"):
+        load_spec_dict(cartpole_spec({"name": "SoftActorCritic", "compile": True}, SAC_NET, SAC_MEMORY))

@@ -1,12 +1,12 @@
 """NetOptim: one gradient step by hand (zero, backward, clip, finite check, optimiser, lr
-scheduler, clock), the two halves for nets that share one backward pass, and Hogwild "synced"."""
+scheduler, clock), `step_jointly` for nets that share one backward pass, and Hogwild "synced"."""
 
 import pytest
 import torch
 
 from slm_lab.agent.net import MLPNet, net_util
 from slm_lab.agent.net.base import NonFiniteError
-from slm_lab.agent.net.optim_step import NetOptim
+from slm_lab.agent.net.optim_step import NetOptim, step_jointly
 
 from test.agent.net.test_base import W, X, loss_of, make_net, sgd
 
@@ -97,21 +97,6 @@ def test_infinite_gradient_of_a_finite_loss_raises_naming_the_gradient(clock):
     assert net.layer.weight.item() == 1.0
 
 
-def test_one_backward_of_a_summed_loss_then_apply_steps_each_net_on_its_own_gradient(clock):
-    """A separate actor and critic: zero both, one backward of the sum, then apply each."""
-    actor, critic = make_net(), make_net([1.0, 1.0, 1.0])
-    a_step, c_step = step_of(actor, sgd(actor), clock), step_of(critic, sgd(critic, lr=0.5), clock)
-    a_step.zero_grad()
-    c_step.zero_grad()
-    x = torch.tensor([X])
-    actor_loss, critic_loss = actor(x).sum(), 2 * critic(x).sum()  # gradients x and 2x
-    (actor_loss + critic_loss).backward()
-    assert a_step.apply(actor_loss) == pytest.approx(5.0) and c_step.apply(critic_loss) == pytest.approx(10.0)
-    assert actor.layer.weight.detach()[0].tolist() == pytest.approx([0.7, 1.6, 3.0])  # w - 0.1 x
-    assert critic.layer.weight.detach()[0].tolist() == pytest.approx([-2.0, -3.0, 1.0])  # 1 - 0.5 · 2x
-    assert clock.opt_step == 2
-
-
 def test_synced_step_steps_the_global_net_and_pulls_its_weights_back(clock):
     torch.manual_seed(0)
     spec = MLPNet.Spec(type="MLPNet", hid_layers=[4])
@@ -126,3 +111,17 @@ def test_synced_step_steps_the_global_net_and_pulls_its_weights_back(clock):
     for e, g, l in zip(expected, global_net.parameters(), local.parameters()):
         assert torch.allclose(g, e) and torch.equal(g, l)
     assert all(a is not b for a, b in zip(local.parameters(), global_net.parameters()))
+
+
+def test_step_jointly_is_one_backward_then_each_nets_own_step(clock):
+    """SAC's twin critics and a separate actor and critic: each net steps on the gradient of its
+    own loss from one backward pass of the sum, and nothing outside the stepped nets gets one."""
+    actor, critic, other = make_net(), make_net([1.0, 1.0, 1.0]), make_net([2.0])
+    a_step, c_step = step_of(actor, sgd(actor), clock), step_of(critic, sgd(critic, lr=0.5), clock)
+    x = torch.tensor([X])
+    # gradients x (norm 5) and 2x (norm 10); the critic's loss also runs through `other`
+    norms = step_jointly([(a_step, actor(x).sum()), (c_step, other(2 * critic(x)).sum() / 2)])
+    assert norms == pytest.approx([5.0, 10.0])
+    assert actor.layer.weight.detach()[0].tolist() == pytest.approx([0.7, 1.6, 3.0])  # w - 0.1 x
+    assert critic.layer.weight.detach()[0].tolist() == pytest.approx([-2.0, -3.0, 1.0])  # 1 - 0.5 · 2x
+    assert other.layer.weight.grad is None and clock.opt_step == 2
