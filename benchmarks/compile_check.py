@@ -120,9 +120,7 @@ def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
     from slm_lab.spec.validate import load_spec_dict
 
     util.set_random_seed(0)
-    d = lab_spec(1000)
-    d["agent"]["algorithm"]["compile"] = compile_key
-    spec = load_spec_dict(d)
+    spec = load_spec_dict(lab_spec(1000, compile_key))
     alg = Agent(spec, make_env(spec.env, 0)).algorithm
     b = SB3["batch_size"]
     batch = {"states": torch.randn(b, 3), "actions": torch.rand(b, 1) * 4 - 2, "rewards": torch.randn(b),
@@ -141,7 +139,7 @@ def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
     return step
 
 
-PIECES: dict[str, tuple[Callable[[], Callable], bool]] = {
+PIECES: dict[str, tuple[Callable[[], Callable], str]] = {
     # name: (builder, how): "both" eager and under torch.compile; "eager" alone; "self" compiles
     # itself at its first calls, which are timed apart
     "dqn": (dqn_step, "both"),

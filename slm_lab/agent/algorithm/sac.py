@@ -74,6 +74,11 @@ def symlog_loss(loss_fn, q: torch.Tensor, y: torch.Tensor, symlog: bool) -> torc
     return loss_fn(math_util.symlog(q), math_util.symlog(y)) if symlog else loss_fn(q, y)
 
 
+def has_cpp_compiler() -> bool:
+    """Whether torch.compile's CPU backend finds a C++ compiler: $CXX, g++, c++ or clang++."""
+    return any(shutil.which(cxx) for cxx in (os.environ.get("CXX", "g++"), "c++", "clang++"))
+
+
 class SoftActorCritic(Algorithm):
     class Spec(AlgorithmSpec):
         training_start_step: int | None = None  # frames of random actions, then training; None: batch_size
@@ -95,7 +100,7 @@ class SoftActorCritic(Algorithm):
         @classmethod
         def _cpp_compiler(cls, value: bool) -> bool:
             """torch.compile's CPU backend builds C++: say so at load, not at the first update."""
-            if value and not any(shutil.which(cxx) for cxx in (os.environ.get("CXX", "g++"), "c++", "clang++")):
+            if value and not has_cpp_compiler():
                 raise ValueError("torch.compile needs a C++ compiler (g++, c++ or clang++ on PATH, or $CXX); "
                                  "none found: install one, or set compile: false")
             return value

@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import distributions as D
 
-from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, symlog_loss, tanh_log_prob
+from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, has_cpp_compiler, symlog_loss, tanh_log_prob
 from slm_lab.lib.error import SpecError
 from slm_lab.spec.validate import load_spec_dict
 from test.agent.algorithm import test_crossq
@@ -127,8 +127,7 @@ def test_sac_with_symlog_and_spectral_norm_trains():
     assert agent.algorithm.clock.opt_step > 0 and torch.isfinite(agent.algorithm.loss)
 
 
-needs_cxx = pytest.mark.skipif(not any(shutil.which(c) for c in ("g++", "c++", "clang++")),
-                               reason="torch.compile's CPU backend needs a C++ compiler")
+needs_cxx = pytest.mark.skipif(not has_cpp_compiler(), reason="torch.compile's CPU backend needs a C++ compiler")
 
 
 @needs_cxx
