@@ -17,14 +17,16 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from slm_lab.lib import stats, util
+
+if TYPE_CHECKING:  # matplotlib loads when a figure is drawn, not with every command (0.9 s)
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 X_COL = "frame"
 BANDS = ("std", "ci", "minmax", "none")
@@ -71,6 +73,9 @@ def format_frames(frames: int) -> str:
 
 def new_figure(nrows: int, title: str, width: float = 8.0, ncols: int = 1,
                sharex: bool | str = True) -> tuple[Figure, np.ndarray]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(width, 1.4 + 2.4 * nrows), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)

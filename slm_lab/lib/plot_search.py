@@ -10,13 +10,16 @@ from __future__ import annotations
 import os
 import textwrap
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 
 from slm_lab.lib import plot
+
+if TYPE_CHECKING:  # matplotlib loads when a figure is drawn, not with every command (0.9 s)
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 CATEGORICAL_KINDS = ("choice", "grid_search")
 LOG_KINDS = ("loguniform", "qloguniform", "lograndint", "qlograndint")

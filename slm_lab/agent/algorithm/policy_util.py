@@ -113,11 +113,10 @@ def _space_kind(action_space: spaces.Space) -> type[spaces.Space]:
     raise LabError(f"action space {action_space} is not supported; use Discrete or a 1-D Box")
 
 
-@torch.compiler.assume_constant_result
 def _resolve_pdtype(action_pdtype: str, action_space: spaces.Space) -> tuple[str, bool]:
     """(pdtype name with 'default' resolved, is_discrete). A constant of the spec and the env,
-    which torch.compile (SAC's `compile`) then reads once instead of tracing the space's numpy
-    fields into its graph."""
+    which SAC's `compile` marks so that torch.compile reads it once instead of tracing the
+    space's numpy fields into its graph."""
     kind = _space_kind(action_space)
     name = DEFAULT_PDTYPE[kind] if action_pdtype == "default" else action_pdtype
     options = DISCRETE_PDS if kind is spaces.Discrete else CONTINUOUS_PDS

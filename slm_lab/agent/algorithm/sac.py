@@ -119,7 +119,12 @@ class SoftActorCritic(Algorithm):
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
-        self.q_losses_fn = torch.compile(self.calc_q_losses) if self.algorithm_spec.compile else self.calc_q_losses
+        self.q_losses_fn = self.calc_q_losses
+        if self.algorithm_spec.compile:
+            # the pdtype is a constant of the spec and the env: read once, not traced into the graph
+            # (marked here, not where it is defined, because marking imports torch._dynamo: 2 s)
+            torch.compiler.assume_constant_result(policy_util._resolve_pdtype)
+            self.q_losses_fn = torch.compile(self.calc_q_losses)
 
     def train_schedule(self) -> TrainSchedule:
         """training_iter gradient steps a training, one per frame (num_envs) by default."""
