@@ -59,7 +59,7 @@ def shares(stats: dict[Key, tuple], total: float) -> dict[str, float]:
     # the lab's own Adam / RMSprop step (net/optim_step.py) or torch's
     optimiser = max(_cum(stats, _in("slm_lab/agent/net/optim_step.py", "optim_step")),
                     _cum(stats, lambda f, n: "torch/optim/" in f and n in ("step", "wrapper")))
-    evaluation = _cum(stats, _in("slm_lab/experiment/", "_eval_checkpoint"))
+    evaluation = _cum(stats, _in("slm_lab/experiment/loop.py", "eval_checkpoint"))  # its callbacks' files
     parts = {"env step (training)": env, "acting (forward, sampling)": act, "memory update": memory,
              "update: forward, loss, Python": update - backward - optimiser, "update: backward": backward,
              "update: optimiser step": optimiser, "evaluation checkpoints": evaluation}
