@@ -115,8 +115,8 @@ def _space_kind(action_space: spaces.Space) -> type[spaces.Space]:
 
 def _resolve_pdtype(action_pdtype: str, action_space: spaces.Space) -> tuple[str, bool]:
     """(pdtype name with 'default' resolved, is_discrete). A constant of the spec and the env,
-    which SAC's `compile` marks so that torch.compile reads it once instead of tracing the
-    space's numpy fields into its graph."""
+    which `prepare_for_compile` marks so that torch.compile reads it once instead of tracing
+    the space's numpy fields into its graph."""
     kind = _space_kind(action_space)
     name = DEFAULT_PDTYPE[kind] if action_pdtype == "default" else action_pdtype
     options = DISCRETE_PDS if kind is spaces.Discrete else CONTINUOUS_PDS
@@ -124,6 +124,13 @@ def _resolve_pdtype(action_pdtype: str, action_space: spaces.Space) -> tuple[str
         raise LabError(f"action_pdtype '{action_pdtype}' does not fit action space {action_space}; "
                        f"options: {['default', *options]}")
     return name, kind is spaces.Discrete
+
+
+def prepare_for_compile() -> None:
+    """Mark this module's constants of the spec and the env for torch.compile, before an
+    algorithm compiles a function that builds action distributions. Marked here, on demand,
+    not at import: marking loads torch._dynamo, 2 s added to every command."""
+    torch.compiler.assume_constant_result(_resolve_pdtype)
 
 
 def get_action_pd_cls(action_pdtype: str, action_space: spaces.Space) -> type[D.Distribution]:

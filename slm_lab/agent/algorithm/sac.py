@@ -121,9 +121,7 @@ class SoftActorCritic(Algorithm):
         self.train_iter_count = 0
         self.q_losses_fn = self.calc_q_losses
         if self.algorithm_spec.compile:
-            # the pdtype is a constant of the spec and the env: read once, not traced into the graph
-            # (marked here, not where it is defined, because marking imports torch._dynamo: 2 s)
-            torch.compiler.assume_constant_result(policy_util._resolve_pdtype)
+            policy_util.prepare_for_compile()
             self.q_losses_fn = torch.compile(self.calc_q_losses)
 
     def train_schedule(self) -> TrainSchedule:
