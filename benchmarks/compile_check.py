@@ -17,6 +17,10 @@ for the CPU) on the pieces that take a session's time, on one torch thread:
   actor, α and the polyak update) with SB3's Pendulum defaults on a random batch;
   `sac_lab_compile`: the same agent with the spec key `compile: true`, whose critics' loss
   torch.compile builds (its first two calls, the compiling, timed apart);
+- `ppo_lab`: the lab's own PPO minibatch step (`PPO.step_nets` of `minibatch_loss_fn`: both
+  nets' forwards, the clipped loss, entropy and value loss, one backward, the clips and Adam)
+  with the library's `ppo_lunar` settings (8-64-64-4 actor and 8-64-64-1 critic, tanh,
+  minibatch 64) on a random minibatch; `ppo_lab_compile`: the same with `compile: true`;
 - `act`: the greedy forward of one observation through the DQN net under `torch.no_grad`, as
   acting does each step; `act_inference`: the same under `torch.inference_mode`, eager.
 
@@ -32,6 +36,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -40,6 +45,8 @@ from dqn_vs_sb3 import ZOO
 from sac_vs_sb3 import SB3, lab_spec, squashed_sample
 from torch import nn
 from torch.nn import functional as F
+
+LAB_SPECS = Path(__file__).resolve().parents[1] / "slm_lab" / "spec" / "benchmark"
 
 
 class TwinMLP(nn.Module):
@@ -128,6 +135,23 @@ def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
     return lambda: alg.train_step(batch)
 
 
+def lab_ppo_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+    from slm_lab.agent.agent import Agent
+    from slm_lab.env import make_env
+    from slm_lab.lib import util
+    from slm_lab.spec.validate import load_spec
+
+    util.set_random_seed(0)
+    spec = load_spec(str(LAB_SPECS / "ppo" / "ppo_lunar.json"), "ppo_lunar")
+    spec.agent.algorithm.compile = compile_key
+    alg = Agent(spec, make_env(spec.env, 0)).algorithm
+    n = spec.agent.algorithm.minibatch_size
+    mb = {"states": torch.randn(n, 8), "actions": torch.randint(4, (n,)), "advs": torch.randn(n),
+          "v_targets": torch.randn(n), "old_log_probs": -torch.rand(n), "old_raw_v": torch.randn(n)}
+    eps = torch.tensor(spec.agent.algorithm.clip_eps_spec.start_val)
+    return lambda: alg.step_nets(*alg.minibatch_loss_fn(mb, eps))
+
+
 def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
     q = mlp(4, [256, 256], 2)
     obs = torch.randn(1, 4)
@@ -148,11 +172,14 @@ PIECES: dict[str, tuple[Callable[[], Callable], str]] = {
     "sac_compiled_nets": (lambda: sac_step(compiled_nets=True), "eager"),
     "sac_lab": (lambda: lab_sac_step(False), "eager"),
     "sac_lab_compile": (lambda: lab_sac_step(True), "self"),
+    "ppo_lab": (lambda: lab_ppo_step(False), "eager"),
+    "ppo_lab_compile": (lambda: lab_ppo_step(True), "self"),
     "act": (act_step, "both"),
     "act_inference": (lambda: act_step(torch.inference_mode), "eager"),
 }
 # a variant's reference piece
-BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "sac_lab_compile": "sac_lab", "act_inference": "act"}
+BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "sac_lab_compile": "sac_lab",
+        "ppo_lab_compile": "ppo_lab", "act_inference": "act"}
 
 
 def _timed(fn: Callable[[], torch.Tensor], n: int) -> float:

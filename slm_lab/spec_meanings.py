@@ -54,9 +54,10 @@ MEANINGS = {
     "algorithm": {
         "alpha_lr": "SAC/CrossQ: learning rate of the entropy temperature alpha (null: the actor's)",
         "spectral_norm": "SAC/CrossQ: spectral norm on each critic's penultimate Linear layer",
-        "compile": ("SAC/CrossQ: build the critics' loss (and its backward) as one `torch.compile` graph, for "
-                    "devices where kernel launches are the cost; 1.11× a gradient step but no whole-run gain on a "
-                    "2-core CPU (README, Benchmarks); needs a C++ compiler; rounding differs from eager"),
+        "compile": ("build the loss (and so its backward) as one `torch.compile` graph: SAC/CrossQ's critics, "
+                    "PPO's minibatch loss, the DQN family's Q loss; fewer, fused kernels where launching them "
+                    "is the cost; the compile is paid at the first update (README, Benchmarks: what it gains "
+                    "on a 2-core CPU); needs a C++ compiler; rounding differs from eager"),
         "name": "the algorithm class",
         "action_pdtype": ("action distribution: `Categorical`, `Argmax`, `GumbelSoftmax` (Discrete); `Normal`, "
                           "`Beta`, `MultivariateNormal`, `Gumbel` (Box); `default` picks Categorical or Normal"),

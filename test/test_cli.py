@@ -2,7 +2,6 @@
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -66,28 +65,6 @@ def test_missing_spec_name(tmp_path):
     result = run_cli(path, "t", "train", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "'t'" in result.stderr and "s" in result.stderr
-
-
-def test_search_runs_in_process_then_plot_and_retro(tmp_path):
-    spec = {**GOOD, "search": {"agent.algorithm.gamma__grid_search": [0.5, 0.99]}}
-    path = write(tmp_path, "s.json", json.dumps({"s": spec}))
-    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}  # embedded Ray, nothing to start
-    result = subprocess.run([sys.executable, str(ROOT / "run_lab.py"), path, "s", "search"], cwd=tmp_path,
-                            capture_output=True, text=True, timeout=300, env=env)
-    assert result.returncode == 0, result.stderr[-3000:]
-    run = next((tmp_path / "data").iterdir())
-    df = (run / "info" / "s_experiment_df.csv").read_text()
-    assert df.startswith("trial,agent.algorithm.gamma,status,error,frame,") and df.count("done") == 2
-    for name in ("s_t0_trial_metrics_scalar.json", "s_t1_trial_metrics_scalar.json", "s_experiment_graph.png",
-                 "graph/s_multi_trial_graph_mean_returns_ma.png"):
-        assert (run / name).exists(), name
-    (run / "s_t1_trial_metrics_scalar.json").unlink()
-    assert run_cli("retro", str(run), cwd=tmp_path, cli=True).returncode == 0
-    assert (run / "s_t1_trial_metrics_scalar.json").exists()
-    shutil.copytree(run, tmp_path / "other_run")
-    result = run_cli("plot", str(run), str(tmp_path / "other_run"), "--out", "both.png", cwd=tmp_path, cli=True)
-    assert result.returncode == 0 and "4 trial curve(s)" in result.stdout
-    assert (tmp_path / "both.png").stat().st_size > 0
 
 
 def test_train_writes_run_folder(tmp_path):

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import torch
+from pydantic import field_validator
 
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net.optim_step import NetOptim
@@ -30,6 +34,29 @@ class AlgorithmSpec(SpecModel):
     explore_var_spec: ScheduleSpec | None = None
     gamma: float = 0.99
     training_frequency: int = 1
+
+
+def has_cpp_compiler() -> bool:
+    """Whether torch.compile's CPU backend finds a C++ compiler: $CXX, g++, c++ or clang++."""
+    return any(shutil.which(cxx) for cxx in (os.environ.get("CXX", "g++"), "c++", "clang++"))
+
+
+class CompileSpec(SpecModel):
+    """The `compile` key of the algorithms whose loss can be one torch.compile graph (`Algorithm.compiled`)."""
+
+    # the loss (its forwards, and so its backward) as one graph: fewer, fused kernels where
+    # launching them is the cost; paid for by a compile at the first step, and one more the
+    # first time a decaying coefficient moves; rounding differs from eager (README, Benchmarks)
+    compile: bool = False
+
+    @field_validator("compile")
+    @classmethod
+    def _cpp_compiler(cls, value: bool) -> bool:
+        """torch.compile's CPU backend builds C++: say so at load, not at the first update."""
+        if value and not has_cpp_compiler():
+            raise ValueError("torch.compile needs a C++ compiler (g++, c++ or clang++ on PATH, or $CXX); "
+                             "none found: install one, or set compile: false")
+        return value
 
 
 class Algorithm(ABC):
@@ -82,6 +109,15 @@ class Algorithm(ABC):
         self.nets[name] = net
         self.optims[name] = NetOptim(net, optim, lr_scheduler, self.clock, net_spec.clip_grad_val, global_net)
         return net
+
+    def compiled(self, fn: Callable) -> Callable:
+        """fn as a torch.compile graph when the spec (a CompileSpec) sets `compile`, else fn itself."""
+        if not self.algorithm_spec.compile:
+            return fn
+        from slm_lab.agent.algorithm import policy_util
+
+        policy_util.prepare_for_compile()
+        return torch.compile(fn)
 
     @property
     def device(self) -> torch.device:

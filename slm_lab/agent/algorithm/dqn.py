@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 from pydantic import Field
 
-from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.base import NAN, CompileSpec
 from slm_lab.agent.algorithm.sarsa import SARSA
 from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
@@ -34,7 +34,7 @@ from slm_lab.agent.net import net_util
 class VanillaDQN(SARSA):
     """Q-learning with experience replay: the max over next actions of the same net."""
 
-    class Spec(SARSA.Spec):
+    class Spec(SARSA.Spec, CompileSpec):
         training_batch_iter: int = Field(1, ge=1)
         training_iter: int = Field(1, ge=1)
         training_start_step: int | None = Field(None, ge=0)  # None: memory batch_size
@@ -43,6 +43,7 @@ class VanillaDQN(SARSA):
         super().__init__(spec, memory, env, global_nets)
         # elementwise, so that PER's importance-sampling weights can weigh each transition
         self.loss_fn = net_util.get_loss_fn({**spec.agent.net.loss_spec, "reduction": "none"})
+        self.q_loss_fn = self.compiled(self.calc_q_loss)  # the target, both forwards and the loss
 
     def train_schedule(self) -> TrainSchedule:
         a = self.algorithm_spec
@@ -82,7 +83,7 @@ class VanillaDQN(SARSA):
         for batch in self.memory.sample_batches(sched.iters):
             batch = self.to_device(batch)
             for _ in range(sched.batch_iters):
-                loss, td_error = self.calc_q_loss(batch)
+                loss, td_error = self.q_loss_fn(batch)
                 self.grad_norm = self.optims["net"].step(loss)
                 total += loss.detach()
                 if hasattr(self.memory, "update_priorities"):

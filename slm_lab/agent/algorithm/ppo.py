@@ -17,7 +17,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.actor_critic import ActorCritic
-from slm_lab.agent.algorithm.base import NAN
+from slm_lab.agent.algorithm.base import NAN, CompileSpec
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay
 from slm_lab.lib import math_util
@@ -26,21 +26,21 @@ from slm_lab.spec.base import ScheduleSpec
 
 
 def clip_loss(log_probs: torch.Tensor, old_log_probs: torch.Tensor, advs: torch.Tensor,
-              clip_eps: float) -> torch.Tensor:
+              clip_eps: float | torch.Tensor) -> torch.Tensor:
     """L^CLIP = −mean(min(r A, clip(r, 1 − ε, 1 + ε) A)); the log-ratio is clamped so exp cannot overflow."""
     ratios = torch.exp((log_probs - old_log_probs).clamp(-20.0, 20.0))
     return -torch.min(ratios * advs, ratios.clamp(1.0 - clip_eps, 1.0 + clip_eps) * advs).mean()
 
 
 def clipped_val_loss(v: torch.Tensor, old_v: torch.Tensor, v_targets: torch.Tensor,
-                     clip_eps: float) -> torch.Tensor:
+                     clip_eps: float | torch.Tensor) -> torch.Tensor:
     """½ mean(max((V − V^tar)², (old_V + clip(V − old_V, ±ε) − V^tar)²))."""
     v_clipped = old_v + (v - old_v).clamp(-clip_eps, clip_eps)
     return 0.5 * torch.max((v - v_targets) ** 2, (v_clipped - v_targets) ** 2).mean()
 
 
 class PPO(ActorCritic):
-    class Spec(ActorCritic.Spec):
+    class Spec(ActorCritic.Spec, CompileSpec):
         lam: float | None = 0.95
         clip_eps_spec: ScheduleSpec = ScheduleSpec(start_val=0.2)
         time_horizon: int = Field(128, ge=1)  # vector steps per rollout
@@ -54,6 +54,7 @@ class PPO(ActorCritic):
             raise LabError(f"{type(self).__name__} needs memory OnPolicyBatchReplay, got {type(memory).__name__}")
         super().__init__(spec, memory, env, global_nets)
         self.clip_eps = policy_util.Schedule(self.algorithm_spec.clip_eps_spec)
+        self.minibatch_loss_fn = self.compiled(self.calc_minibatch_loss)  # both nets' forwards and losses
 
     def train_schedule(self) -> TrainSchedule:
         """A rollout every time_horizon vector steps."""
@@ -71,11 +72,13 @@ class PPO(ActorCritic):
         n = advs.numel()
         return {k: v.reshape(n, *v.shape[advs.dim():]) for k, v in data.items()}
 
-    def calc_minibatch_loss(self, mb: dict[str, torch.Tensor],
+    def calc_minibatch_loss(self, mb: dict[str, torch.Tensor], eps: torch.Tensor,
                             normalize: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
-        """(policy loss L^CLIP − β H, value loss) of one minibatch; `normalize` False: its
+        """(policy loss L^CLIP − β H, value loss) of one minibatch with clip range `eps` (a 0-d
+        tensor: a compiled loss takes its value as an input, where a float clamp bound would be
+        compiled in, and compiled again at each move of its schedule); `normalize` False: its
         advantages are normalised already."""
-        a, eps = self.algorithm_spec, self.clip_eps.val
+        a = self.algorithm_spec
         pdparam, raw_v = self.forward(mb["states"])
         pd = policy_util.init_action_pd(a.action_pdtype, self.env.action_space, pdparam)
         # normalised per minibatch, as baselines and SB3 do (and the original's percentile scale)
@@ -98,6 +101,7 @@ class PPO(ActorCritic):
         # advantages, the same every epoch, are standardised once; the percentile scale moves
         # with every minibatch, as in the original
         whole = a.minibatch_size >= n
+        eps = torch.tensor(self.clip_eps.val, device=self.device)
         once = whole and self.adv_scale is None
         if once:
             data["advs"] = self.normalize_advs(data["advs"])
@@ -105,7 +109,7 @@ class PPO(ActorCritic):
             parts = [data] if whole else ({k: v[idx] for k, v in data.items()}
                                           for idx in torch.randperm(n, device=self.device).split(a.minibatch_size))
             for mb in parts:
-                total += self.step_nets(*self.calc_minibatch_loss(mb, normalize=not once))
+                total += self.step_nets(*self.minibatch_loss_fn(mb, eps, normalize=not once))
                 count += 1
         self.loss = total / count
         return self.loss

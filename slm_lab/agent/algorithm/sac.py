@@ -20,17 +20,15 @@ net.update_frequency frames when update_type is "replace".
 from __future__ import annotations
 
 import math
-import os
-import shutil
 from typing import Literal
 
 import numpy as np
 import torch
 import torch.nn.functional as F
-from pydantic import Field, field_validator
+from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
-from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
+from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec, CompileSpec
 from slm_lab.agent.algorithm.target_net import TargetNets, target_copies
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
@@ -74,13 +72,8 @@ def symlog_loss(loss_fn, q: torch.Tensor, y: torch.Tensor, symlog: bool) -> torc
     return loss_fn(math_util.symlog(q), math_util.symlog(y)) if symlog else loss_fn(q, y)
 
 
-def has_cpp_compiler() -> bool:
-    """Whether torch.compile's CPU backend finds a C++ compiler: $CXX, g++, c++ or clang++."""
-    return any(shutil.which(cxx) for cxx in (os.environ.get("CXX", "g++"), "c++", "clang++"))
-
-
 class SoftActorCritic(Algorithm):
-    class Spec(AlgorithmSpec):
+    class Spec(AlgorithmSpec, CompileSpec):
         training_start_step: int | None = None  # frames of random actions, then training; None: batch_size
         training_iter: int | None = Field(None, ge=1)  # gradient steps per training; None: num_envs
         policy_delay: int = Field(1, ge=1)  # actor and alpha step every policy_delay critic steps
@@ -91,19 +84,6 @@ class SoftActorCritic(Algorithm):
         alpha_lr: float | None = Field(None, gt=0)  # None: the actor's optimiser lr
         symlog: bool = False  # critics' loss on symlog(Q) and symlog(y) (DreamerV3 compression)
         spectral_norm: bool = False  # on each critic's penultimate Linear (net.weights), as the original v5
-        # the critics' loss (target, both forwards and the losses, and its backward) as one
-        # torch.compile graph: fewer, fused kernels where launching them is the cost (a GPU),
-        # paid for by a compile at the first step; rounding differs from eager (README, Benchmarks)
-        compile: bool = False
-
-        @field_validator("compile")
-        @classmethod
-        def _cpp_compiler(cls, value: bool) -> bool:
-            """torch.compile's CPU backend builds C++: say so at load, not at the first update."""
-            if value and not has_cpp_compiler():
-                raise ValueError("torch.compile needs a C++ compiler (g++, c++ or clang++ on PATH, or $CXX); "
-                                 "none found: install one, or set compile: false")
-            return value
 
     # 'auto' H̄ = ratio · log|A|. Christodoulou 2019 uses 0.98; with the paper's sign of J_α that
     # keeps the policy near uniform on CartPole, so the lab uses 0.6, as the original's CrossQ
@@ -119,10 +99,7 @@ class SoftActorCritic(Algorithm):
         self._init_critics(spec.agent.critic_net or spec.agent.net, env)
         self._init_alpha(spec.agent.net, env)
         self.train_iter_count = 0
-        self.q_losses_fn = self.calc_q_losses
-        if self.algorithm_spec.compile:
-            policy_util.prepare_for_compile()
-            self.q_losses_fn = torch.compile(self.calc_q_losses)
+        self.q_losses_fn = self.compiled(self.calc_q_losses)  # the critics' loss: target, both forwards
 
     def train_schedule(self) -> TrainSchedule:
         """training_iter gradient steps a training, one per frame (num_envs) by default."""

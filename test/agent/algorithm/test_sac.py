@@ -1,6 +1,5 @@
 import copy
 import math
-import shutil
 from multiprocessing.reduction import ForkingPickler
 
 import numpy as np
@@ -8,11 +7,10 @@ import pytest
 import torch
 from torch import distributions as D
 
-from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, has_cpp_compiler, symlog_loss, tanh_log_prob
-from slm_lab.lib.error import SpecError
-from slm_lab.spec.validate import load_spec_dict
+from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, symlog_loss, tanh_log_prob
 from test.agent.algorithm import test_crossq
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
+from test.agent.algorithm.test_compile import needs_cxx
 
 
 def test_q_target_bootstraps_unless_terminated():
@@ -127,9 +125,6 @@ def test_sac_with_symlog_and_spectral_norm_trains():
     assert agent.algorithm.clock.opt_step > 0 and torch.isfinite(agent.algorithm.loss)
 
 
-needs_cxx = pytest.mark.skipif(not has_cpp_compiler(), reason="torch.compile's CPU backend needs a C++ compiler")
-
-
 @needs_cxx
 @pytest.mark.parametrize("name, env", [("SoftActorCritic", "Pendulum-v1"), ("CrossQ", "CartPole-v1")])
 def test_compile_builds_the_critic_loss_as_one_graph_with_eagers_numbers(name, env):
@@ -158,16 +153,3 @@ def test_compile_builds_the_critic_loss_as_one_graph_with_eagers_numbers(name, e
     for eager, compiled in zip(*sides):
         torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-5)
     assert dict(torch._dynamo.utils.counters["graph_break"]) == {}  # one graph: no Python between kernels
-
-
-@needs_cxx
-def test_sac_with_compile_learns_discrete_cartpole():
-    algorithm = {"name": "SoftActorCritic", "action_pdtype": "Categorical", "gamma": 0.99,
-                 "training_start_step": 500, "training_iter": 1, "compile": True}
-    assert learn(cartpole_spec(algorithm, SAC_NET, SAC_MEMORY, max_frame=8000), seed=0) >= 100
-
-
-def test_compile_without_a_cpp_compiler_is_a_spec_error(monkeypatch):
-    monkeypatch.setattr(shutil, "which", lambda _: None)
-    with pytest.raises(SpecError, match=r"agent\.algorithm\.compile.*C\+\+ compiler"):
-        load_spec_dict(cartpole_spec({"name": "SoftActorCritic", "compile": True}, SAC_NET, SAC_MEMORY))
