@@ -57,7 +57,6 @@ def test_examples_spec_searches_2_trials_then_retro_and_plot(workdir):
     run = slm_lab("search", "--set", "meta.max_session=1", cwd=workdir)
     df = pd.read_csv(run / "info" / f"{NAME}_experiment_df.csv")
     assert sorted(df["agent.net.optim_spec.lr"]) == [0.001, 0.002] and set(df["status"]) == {"done"}
-    assert (df["total_reward_ma"] > 0.7).all(), df.to_string()
     for name in (f"{NAME}_t0_trial_metrics_scalar.json", f"{NAME}_t1_trial_metrics_scalar.json",
                  f"{NAME}_experiment_graph.png", f"graph/{NAME}_multi_trial_graph_mean_returns_ma.png"):
         assert (run / name).exists(), name
@@ -69,6 +68,7 @@ def test_examples_spec_searches_2_trials_then_retro_and_plot(workdir):
     result = lab_command("plot", str(run), str(workdir / "other_run"), "--out", "both.png", cwd=workdir)
     assert result.returncode == 0 and "4 trial curve(s)" in result.stdout
     assert (workdir / "both.png").stat().st_size > 0
+    assert (df["total_reward_ma"] > 0.7).all(), df.to_string()  # both trials learned
 
 
 def test_class_path_form_in_process(tmp_path, monkeypatch):

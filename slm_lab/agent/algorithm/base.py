@@ -46,7 +46,9 @@ class CompileSpec(SpecModel):
 
     # the loss (its forwards, and so its backward) as one graph: fewer, fused kernels where
     # launching them is the cost; paid for by a compile at the first step, and one more the
-    # first time a decaying coefficient moves; rounding differs from eager (README, Benchmarks)
+    # first time a decaying coefficient moves (and where it reaches 0); statistics kept in
+    # Python (percentile advantages, normalize_v_targets) run between graphs; rounding
+    # differs from eager (README, Benchmarks)
     compile: bool = False
 
     @field_validator("compile")

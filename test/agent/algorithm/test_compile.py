@@ -10,7 +10,7 @@ import torch
 from slm_lab.agent.algorithm.base import has_cpp_compiler
 from slm_lab.lib.error import SpecError
 from slm_lab.spec.validate import load_spec_dict
-from test.agent.algorithm.learning import cartpole_spec, learn, make_agent
+from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
 from test.agent.algorithm.test_dqn import dqn_spec
 from test.agent.algorithm.test_ppo import PPO_NET
 
@@ -50,12 +50,16 @@ def test_ppo_minibatch_loss_compiled_gives_eagers_numbers_and_one_more_graph_whe
     args = (mb, torch.tensor(0.2))
     sides = eager_and_compiled(alg.calc_minibatch_loss, alg.minibatch_loss_fn, args, [alg.net, alg.critic_net])
     assert_one_graph_with_eagers_numbers(sides)
-    # schedules move β and ε after every rollout: ε is a tensor input, and β's first move
-    # compiles a graph that takes it as an input (dynamo's automatic dynamic), which later
-    # moves reuse; a graph per move would soon reach dynamo's limit and run eager
-    for beta, eps in ((0.005, 0.2), (0.002, 0.15), (0.001, 0.1), (0.0005, 0.05)):
-        alg.entropy_coef.val = beta
+    # schedules move ε and β after every rollout; a graph per move would soon reach dynamo's
+    # limit and run eager. ε is a tensor input (a float clamp bound is compiled in): no new graph
+    for eps in (0.15, 0.1, 0.05):
         alg.minibatch_loss_fn(mb, torch.tensor(eps))
+    assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == 1
+    # β's first move compiles a graph that takes it as an input (dynamo's automatic dynamic),
+    # which later moves reuse
+    for beta in (0.005, 0.002, 0.001):
+        alg.entropy_coef.val = beta
+        alg.minibatch_loss_fn(mb, torch.tensor(0.2))
     assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == 2
 
 
@@ -74,6 +78,30 @@ def test_dqn_q_loss_compiled_gives_eagers_numbers(name, memory):
         batch["weights"] = torch.rand(n)  # PER's importance-sampling weights
     torch._dynamo.utils.counters.clear()
     assert_one_graph_with_eagers_numbers(eager_and_compiled(alg.calc_q_loss, alg.q_loss_fn, (batch,), [alg.net]))
+
+
+@needs_cxx
+@pytest.mark.parametrize("name", ["SoftActorCritic", "DoubleDQN"])
+def test_compiled_loss_trains_in_the_loop(name):
+    # SAC's critics' step (beside its eager actor step) and DQN's with PER's priority updates,
+    # a few hundred gradient steps through the loop, as a run makes them
+    net = {"type": "MLPNet", "hid_layers": [16], "optim_spec": {"name": "Adam", "lr": 1e-3}}
+    if name == "SoftActorCritic":
+        d = cartpole_spec({"name": name, "action_pdtype": "Categorical", "training_start_step": 100,
+                           "training_iter": 1, "compile": True}, net, {"name": "Replay", "batch_size": 32,
+                                                                          "max_size": 1000}, max_frame=600)
+    else:
+        d = dqn_spec(name, memory={"name": "PrioritizedReplay", "batch_size": 32, "max_size": 1000}, max_frame=600,
+                     num_envs=4, net=net, compile=True, training_start_step=100)
+    agent = make_agent(d)
+    torch._dynamo.utils.counters.clear()
+    train_agent(agent)
+    alg = agent.algorithm
+    assert alg.clock.opt_step > 100 and torch.isfinite(alg.loss)
+    assert dict(torch._dynamo.utils.counters["graph_break"]) == {}
+    if name == "DoubleDQN":
+        # beside the unfilled 0 and new transitions' max priority: priorities from TD errors
+        assert len(set(agent.memory.tree.leaves().tolist())) > 2
 
 
 @needs_cxx
