@@ -1,7 +1,7 @@
 """examples/: the custom env of book Part IV learns, in train mode (2 sessions) and search mode
-(2 trials, then `retro` and `plot` of the search), run by the `slm-lab` console script from a folder holding `examples/` (as the repo
-root does), so that `examples.grid_target:GridTarget-v0` is imported from the working directory
-in the spawned session processes and in the Ray workers."""
+(2 trials, then `retro` and `plot` of the search), run by the `slm-lab` console script from a
+folder holding `examples/` (as the repo root does), so that `examples.grid_target:GridTarget-v0`
+is imported from the working directory in the spawned session processes and in the Ray workers."""
 
 import json
 import os

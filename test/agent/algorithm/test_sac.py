@@ -10,7 +10,7 @@ from torch import distributions as D
 from slm_lab.agent.algorithm.sac import calc_alpha_loss, calc_q_targets, symlog_loss, tanh_log_prob
 from test.agent.algorithm import test_crossq
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
-from test.agent.algorithm.test_compile import needs_cxx
+from test.agent.algorithm.test_compile import assert_one_graph_with_eagers_numbers, eager_and_compiled, needs_cxx
 
 
 def test_q_target_bootstraps_unless_terminated():
@@ -138,18 +138,17 @@ def test_compile_builds_the_critic_loss_as_one_graph_with_eagers_numbers(name, e
     batch = {"states": torch.randn(n, dim), "next_states": torch.randn(n, dim), "rewards": torch.randn(n),
              "terminateds": torch.rand(n) < 0.1,
              "actions": torch.randint(2, (n,)).float() if alg.is_discrete else torch.rand(n, 1) * 4 - 2}
+    state = copy.deepcopy((alg.q1_net.state_dict(), alg.q2_net.state_dict()))  # batch renorm's statistics
+
+    def from_the_same_start(fn):
+        def run(batch):
+            alg.q1_net.load_state_dict(state[0]), alg.q2_net.load_state_dict(state[1])
+            torch.manual_seed(1)
+            with torch._inductor.config.patch(fallback_random=True):
+                return fn(batch)
+        return run
+
     torch._dynamo.utils.counters.clear()
-    sides = []
-    for fn in (alg.calc_q_losses, alg.q_losses_fn):
-        state = copy.deepcopy((alg.q1_net.state_dict(), alg.q2_net.state_dict()))  # batch renorm's statistics
-        torch.manual_seed(1)
-        with torch._inductor.config.patch(fallback_random=True):
-            losses = fn(batch)
-        sum(losses).backward()
-        sides.append([*losses, *(p.grad.clone() for q in (alg.q1_net, alg.q2_net) for p in q.parameters())])
-        alg.q1_net.load_state_dict(state[0]), alg.q2_net.load_state_dict(state[1])
-        for q in (alg.q1_net, alg.q2_net):
-            q.zero_grad(set_to_none=True)
-    for eager, compiled in zip(*sides):
-        torch.testing.assert_close(compiled, eager, rtol=1e-4, atol=1e-5)
-    assert dict(torch._dynamo.utils.counters["graph_break"]) == {}  # one graph: no Python between kernels
+    sides = eager_and_compiled(from_the_same_start(alg.calc_q_losses), from_the_same_start(alg.q_losses_fn),
+                               (batch,), [alg.q1_net, alg.q2_net])
+    assert_one_graph_with_eagers_numbers(sides)
