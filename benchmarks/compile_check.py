@@ -21,6 +21,13 @@ for the CPU) on the pieces that take a session's time, on one torch thread:
   nets' forwards, the clipped loss, entropy and value loss, one backward, the clips and Adam)
   with the library's `ppo_lunar` settings (8-64-64-4 actor and 8-64-64-1 critic, tanh,
   minibatch 64) on a random minibatch; `ppo_lab_compile`: the same with `compile: true`;
+- `a2c_lab`: the lab's own A2C update (`ActorCritic.train`'s: V(s') of the batch's last step,
+  `batch_loss_fn`, the clip and RMSprop) with the library's `a2c_nstep_cartpole` settings (8 envs ×
+  5 steps, 4-64-64-2 actor and 4-64-64-1 critic) on a random rollout; `a2c_lab_compile`: with
+  `compile: true`;
+- `clip_adam_lab`: the gradient clip and Adam step of ppo_lunar's actor, as the lab makes them
+  (a foreach norm, then fused Adam's kernel called directly); `clip_adam_compile`: both as one
+  compiled function;
 - `act`: the greedy forward of one observation through the DQN net under `torch.no_grad`, as
   acting does each step; `act_inference`: the same under `torch.inference_mode`, eager.
 
@@ -135,21 +142,79 @@ def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
     return lambda: alg.train_step(batch)
 
 
-def lab_ppo_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+def lab_algorithm(file: str, name: str, compile_key: bool):
+    """The algorithm of a library spec, with `compile` as given."""
     from slm_lab.agent.agent import Agent
     from slm_lab.env import make_env
     from slm_lab.lib import util
     from slm_lab.spec.validate import load_spec
 
     util.set_random_seed(0)
-    spec = load_spec(str(LAB_SPECS / "ppo" / "ppo_lunar.json"), "ppo_lunar")
+    spec = load_spec(str(LAB_SPECS / file), name)
     spec.agent.algorithm.compile = compile_key
-    alg = Agent(spec, make_env(spec.env, 0)).algorithm
-    n = spec.agent.algorithm.minibatch_size
+    return Agent(spec, make_env(spec.env, 0)).algorithm
+
+
+def lab_ppo_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+    alg = lab_algorithm("ppo/ppo_lunar.json", "ppo_lunar", compile_key)
+    n = alg.algorithm_spec.minibatch_size
     mb = {"states": torch.randn(n, 8), "actions": torch.randint(4, (n,)), "advs": torch.randn(n),
           "v_targets": torch.randn(n), "old_log_probs": -torch.rand(n), "old_raw_v": torch.randn(n)}
-    eps = torch.tensor(spec.agent.algorithm.clip_eps_spec.start_val)
+    eps = torch.tensor(alg.algorithm_spec.clip_eps_spec.start_val)
     return lambda: alg.step_nets(*alg.minibatch_loss_fn(mb, eps))
+
+
+def lab_a2c_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+    alg = lab_algorithm("a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", compile_key)
+    t, n = alg.algorithm_spec.num_step_returns, alg.env.num_envs
+    batch = {"states": torch.randn(t, n, 4), "next_states": torch.randn(t, n, 4), "actions": torch.randint(2, (t, n)),
+             "rewards": torch.ones(t, n), "terminateds": torch.rand(t, n) < 0.05,
+             "truncateds": torch.zeros(t, n, dtype=torch.bool)}
+    return lambda: alg.step_nets(*alg.batch_loss_fn(batch, alg.calc_boot_v(batch)))
+
+
+def clip_adam_step(compiled: bool) -> Callable[[], torch.Tensor]:
+    """The gradient clip (at 0.5) and fused Adam step (lr 3e-4) of ppo_lunar's 8-64-64-4 actor on
+    fixed gradients: the lab's (`net_util.clip_grad_norm`, then `optim_step`'s direct kernel), or
+    one compiled function of both (a functional Adam with lr as a tensor, on the same state)."""
+    from slm_lab.agent.net import net_util
+    from slm_lab.agent.net.optim_step import optim_step as lab_optim_step
+
+    net = mlp(8, [64, 64], 4, nn.Tanh)
+    params = list(net.parameters())
+    opt = torch.optim.Adam(params, lr=3e-4, eps=1e-5, fused=True)
+    for p in params:
+        p.grad = torch.randn_like(p)
+    opt.step()  # torch makes the optimiser state at its first step
+    if not compiled:
+        def step() -> torch.Tensor:
+            norm = net_util.clip_grad_norm(params, 0.5)
+            lab_optim_step(opt)
+            return torch.tensor(norm)
+        return step
+    states = [opt.state[p] for p in params]
+    m, v, t = ([st[k] for st in states] for k in ("exp_avg", "exp_avg_sq", "step"))
+    lr, (b1, b2) = torch.tensor(3e-4), opt.param_groups[0]["betas"]
+
+    @torch.compile(fullgraph=True)
+    def clip_adam(grads: list[torch.Tensor]) -> torch.Tensor:
+        norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+        coef = (0.5 / (norm + 1e-6)).clamp(max=1.0)
+        for p, g, m_i, v_i, t_i in zip(params, grads, m, v, t):
+            g = g * coef
+            t_i.add_(1)
+            m_i.lerp_(g, 1 - b1)
+            v_i.mul_(b2).addcmul_(g, g, value=1 - b2)
+            p.sub_(lr * m_i / ((1 - b1 ** t_i) * (v_i.sqrt() / (1 - b2 ** t_i).sqrt() + 1e-5)))
+        return norm
+
+    def step() -> torch.Tensor:
+        with torch.no_grad():
+            norm = clip_adam([p.grad for p in params])
+        float(norm)  # the lab reads the norm for its NaN check
+        return norm
+
+    return step
 
 
 def act_step(grad_mode: Callable = torch.no_grad) -> Callable[[], torch.Tensor]:
@@ -174,12 +239,17 @@ PIECES: dict[str, tuple[Callable[[], Callable], str]] = {
     "sac_lab_compile": (lambda: lab_sac_step(True), "self"),
     "ppo_lab": (lambda: lab_ppo_step(False), "eager"),
     "ppo_lab_compile": (lambda: lab_ppo_step(True), "self"),
+    "a2c_lab": (lambda: lab_a2c_step(False), "eager"),
+    "a2c_lab_compile": (lambda: lab_a2c_step(True), "self"),
+    "clip_adam_lab": (lambda: clip_adam_step(False), "eager"),
+    "clip_adam_compile": (lambda: clip_adam_step(True), "self"),
     "act": (act_step, "both"),
     "act_inference": (lambda: act_step(torch.inference_mode), "eager"),
 }
 # a variant's reference piece
 BASE = {"sac_bmm": "sac", "sac_compiled_nets": "sac", "sac_lab_compile": "sac_lab",
-        "ppo_lab_compile": "ppo_lab", "act_inference": "act"}
+        "ppo_lab_compile": "ppo_lab", "a2c_lab_compile": "a2c_lab",
+        "clip_adam_compile": "clip_adam_lab", "act_inference": "act"}
 
 
 def _timed(fn: Callable[[], torch.Tensor], n: int) -> float:

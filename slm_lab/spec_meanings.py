@@ -55,7 +55,7 @@ MEANINGS = {
         "alpha_lr": "SAC/CrossQ: learning rate of the entropy temperature alpha (null: the actor's)",
         "spectral_norm": "SAC/CrossQ: spectral norm on each critic's penultimate Linear layer",
         "compile": ("build the loss (and so its backward) as one `torch.compile` graph: SAC/CrossQ's critics, "
-                    "PPO's minibatch loss, the DQN family's Q loss; fewer, fused kernels where launching them "
+                    "A2C's batch loss, PPO's minibatch loss, the DQN family's Q loss; fewer, fused kernels where launching them "
                     "is the cost; the compile is paid at the first update (README, Benchmarks: what it gains "
                     "on a 2-core CPU); needs a C++ compiler; rounding differs from eager"),
         "name": "the algorithm class",

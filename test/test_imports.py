@@ -4,7 +4,8 @@ An import cycle can hide behind import order: `import a` works when `b` was impo
 it, and fails when `a` comes first. So each module is imported alone. A fresh `python -c` per
 module would pay torch's start-up once per module (minutes on 2 cores); instead one fresh interpreter
 loads the third-party modules the lab needs (found by a first child that imports everything),
-then forks a child per module, each starting with no `slm_lab` module in `sys.modules`.
+then forks a child per module (one per core at a time), each starting with no `slm_lab` module in
+`sys.modules`.
 """
 
 import ast
@@ -24,8 +25,8 @@ import importlib, os, sys, traceback
 names = sys.argv[1:]  # the package first, then its modules
 
 
-def in_child(fn):
-    """Run fn in a forked child; (exit status, what it wrote)."""
+def start(fn):
+    """Run fn in a forked child; (its pid, the read end of what it writes)."""
     read, write = os.pipe()
     pid = os.fork()
     if pid == 0:
@@ -37,9 +38,18 @@ def in_child(fn):
         os.write(write, out.encode())
         os._exit(code)
     os.close(write)
+    return pid, read
+
+
+def finish(pid, read):
+    """A started child's (exit status, what it wrote)."""
     with os.fdopen(read, "rb") as f:
         out = f.read().decode()
     return os.waitpid(pid, 0)[1], out
+
+
+def in_child(fn):
+    return finish(*start(fn))
 
 
 def third_party():
@@ -60,10 +70,19 @@ for name in out.split():  # in load order, so parents come first
     except Exception:  # a name that is no importable module (e.g. __mp_main__): the children load it
         pass
 assert not any(m.partition(".")[0] == names[0] for m in sys.modules)
-for name in names:
-    status, out = in_child(lambda: importlib.import_module(name) and "")
+def report(name, child):
+    status, out = finish(*child)
     if status:
         print(f"{name}: {out or f'exit status {status}'}")
+
+
+running = []  # a child per core at a time, reported in the modules' order
+for name in names:
+    running.append((name, start(lambda name=name: importlib.import_module(name) and "")))
+    if len(running) >= (os.cpu_count() or 1):
+        report(*running.pop(0))
+for item in running:
+    report(*item)
 '''
 
 

@@ -17,6 +17,7 @@ from gymnasium import spaces
 from torch import nn
 
 from slm_lab.agent.algorithm.sac import SoftActorCritic
+from slm_lab.agent.net import net_util
 from slm_lab.env.normalize import RunningNorm
 from slm_lab.lib.error import LabError
 
@@ -65,10 +66,10 @@ class GreedyActor(nn.Module):
             action = loc
         return torch.clamp(action, self.low, self.high)
 
-    @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
         """What Agent.act gives, greedily: actions for a batch of env states (already normalised)."""
-        return self(torch.from_numpy(state).to(self.net.device)).cpu().numpy()
+        with net_util.acting_mode(self.net.device):
+            return self(torch.from_numpy(state).to(self.net.device)).cpu().numpy()
 
 
 class ObsNormalizer(nn.Module):

@@ -214,10 +214,11 @@ class Trial:
             return {0: run_session(*args[0], on_eval=evals and functools.partial(evals.update, 0),
                                    global_nets=global_nets)}
         # one process per session, so a session killed outright cannot break the others
-        ctx = mp.get_context("spawn")
+        ctx = session_context()
         pipes = [ctx.Pipe(duplex=False) for _ in args]
         queue = ctx.Queue() if evals else None
-        procs = [ctx.Process(target=_session_worker, args=(send, *a), daemon=True,
+        environ = dict(os.environ)
+        procs = [ctx.Process(target=_session_worker, args=(send, environ, *a), daemon=True,
                              kwargs={"on_eval": queue and functools.partial(_put_eval, queue, s),
                                      "global_nets": global_nets})
                  for s, ((_, send), a) in enumerate(zip(pipes, args))]
@@ -264,7 +265,23 @@ def recorded_seeds(run_dir: RunDir, prename: str, max_session: int) -> list[int]
     return seeds
 
 
-def _session_worker(send, *args, on_eval=None, global_nets=None) -> None:
+def session_context() -> mp.context.BaseContext:
+    """How session processes start: forked from a server that imported the lab once (on 2 cores a
+    spawned session spends about 4 s importing torch and the lab before its first step), or
+    spawned where a platform has no forkserver; never forked from this process, whose threads
+    (torch's, Ray's) a fork would copy mid-state."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
+    return ctx
+
+
+def _session_worker(send, environ: dict[str, str], *args, on_eval=None, global_nets=None) -> None:
+    # the environment at the session's start, as a spawned process gets it (the server's is
+    # the environment of the server's start)
+    os.environ.clear()
+    os.environ.update(environ)
     send.send(run_session(*args, on_eval=on_eval, global_nets=global_nets))
     send.close()
 

@@ -219,8 +219,10 @@ class Experiment:
                 cwd=os.getcwd(), counter=counter)
             tuner = tune.Tuner(
                 tune.with_resources(trainable, trial_resources(self.spec)), param_space=space,
+                # a trial after the first (of the same resources) runs in a finished trial's Ray
+                # worker, which has the lab imported and its session forkserver running
                 tune_config=tune.TuneConfig(metric=METRIC, mode=MODE, num_samples=self.spec.meta.max_trial,
-                                            scheduler=scheduler, search_alg=searcher),
+                                            scheduler=scheduler, search_alg=searcher, reuse_actors=True),
                 run_config=tune.RunConfig(name=self.spec.name, verbose=0,
                                           storage_path=str(self.run_dir.tune_dir().resolve())))
             tuner.fit()  # a trial's error is kept in its result; the others go on

@@ -191,17 +191,18 @@ def _global_agent_return(tmp_path, spec_dict: dict) -> float:
     return float(_global_agent_returns(tmp_path, spec_dict).iloc[-5:].mean())
 
 
-@pytest.mark.parametrize("mode", ["shared", "synced"])
-def test_a3c_learns_cartpole(tmp_path, mode):
-    """A3C (Mnih et al. 2016): ActorCritic with 10-step returns on two Hogwild workers.
+def test_a3c_learns_cartpole(tmp_path):
+    """A3C (Mnih et al. 2016): ActorCritic with 10-step returns on two Hogwild workers, each
+    with its own copy of the global net ("synced", the paper's form); DPPO's and async SAC's
+    tests learn through shared nets.
 
     Hogwild races, so no two runs are alike: the threshold sits far below what the global
-    agent reached in 16 runs of each mode (182-500 shared, 278-500 synced; random play gets 22).
+    agent reached in 16 runs (278-500; random play gets 22).
     """
     algorithm = {"name": "ActorCritic", "gamma": 0.99, "num_step_returns": 10, "val_loss_coef": 0.5,
                  "normalize_advantages": False,
                  "entropy_coef_spec": {"name": "no_decay", "start_val": 0.01}}
-    assert _global_agent_return(tmp_path, _hogwild_cartpole_spec(mode, algorithm, 80000)) >= 100
+    assert _global_agent_return(tmp_path, _hogwild_cartpole_spec("synced", algorithm, 80000)) >= 100
 
 
 def test_dppo_learns_cartpole(tmp_path):

@@ -41,10 +41,11 @@ def test_batched_and_separate_sac_steps_give_the_same_loss():
 
 
 def test_measure_and_report_eager_pieces():
-    results = compile_check.measure(["sac_bmm", "act", "sac_lab", "sac_lab_compile", "ppo_lab", "ppo_lab_compile"],
-                                    steps=2, rounds=1,
+    results = compile_check.measure(["sac_bmm", "act", "sac_lab", "sac_lab_compile", "ppo_lab", "ppo_lab_compile",
+                                     "a2c_lab", "clip_adam_lab", "clip_adam_compile"], steps=2, rounds=1,
                                     compile_too=False)
-    assert set(results) == {"sac_bmm", "act eager", "sac_lab", "ppo_lab"}  # the lab's steps with the key compile
+    # the lab's steps with the key, and the compiled clip and Adam, compile
+    assert set(results) == {"sac_bmm", "act eager", "sac_lab", "ppo_lab", "a2c_lab", "clip_adam_lab"}
     lines = compile_check.report({"sac eager": {"ms": 2.0, "first_s": 0.0},
                                   "sac compiled": {"ms": 1.0, "first_s": 5.0}}, horizon=1000)
     # compiled: 5 s of compiling plus 1000 calls of 1 ms = 6.0 s; twice the eager speed per call

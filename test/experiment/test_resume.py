@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -79,30 +80,38 @@ def test_sigint_saves_a_checkpoint_and_exits_cleanly(tmp_path):
 
 
 def test_same_spec_and_seed_give_identical_metrics(tmp_path):
-    outputs = []
-    for i in range(2):
-        cwd = tmp_path / str(i)
+    cwds = [tmp_path / str(i) for i in range(2)]
+    procs = []
+    for cwd in cwds:  # both at once: the same numbers whatever else runs beside
         cwd.mkdir()
-        result = run(cwd, write_spec(cwd, 4000, max_session=2), "s", "train")
-        assert result.returncode == 0, result.stderr
-        outputs.append([p.read_text() for p in sorted(cwd.glob("data/s_*/**/*metrics_scalar.json"))])
+        procs.append(start(cwd, write_spec(cwd, 4000, max_session=2), "s", "train"))
+    for proc in procs:
+        _, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, err
+    outputs = [[p.read_text() for p in sorted(cwd.glob("data/s_*/**/*metrics_scalar.json"))] for cwd in cwds]
     assert len(outputs[0]) == 4 and outputs[0] == outputs[1]
 
 
-def test_enjoy_writes_a_video(tmp_path):
-    assert run(tmp_path, write_spec(tmp_path, 2000), "s", "train").returncode == 0
-    run_dir = next(tmp_path.glob("data/s_*"))
-    result = run(tmp_path, str(run_dir / "s_t0_spec.json"), "s", "enjoy@s_t0_s0", "--episodes", "2", "--record")
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    """(working folder, run folder) of one 2000-frame run, which enjoy and eval only read."""
+    cwd = tmp_path_factory.mktemp("trained")
+    assert run(cwd, write_spec(cwd, 2000), "s", "train").returncode == 0
+    return cwd, next(cwd.glob("data/s_*"))
+
+
+def test_enjoy_writes_a_video(trained):
+    cwd, run_dir = trained
+    result = run(cwd, str(run_dir / "s_t0_spec.json"), "s", "enjoy@s_t0_s0", "--episodes", "2", "--record")
     assert result.returncode == 0, result.stderr
     assert result.stdout.count("return") == 3
     video = run_dir / "s_t0_s0_enjoy.mp4"
     assert video.stat().st_size > 1000
 
 
-def test_eval_scores_the_best_checkpoint(tmp_path):
-    assert run(tmp_path, write_spec(tmp_path, 2000), "s", "train").returncode == 0
-    run_dir = next(tmp_path.glob("data/s_*"))
-    result = run(tmp_path, str(run_dir / "s_t0_spec.json"), "s", "eval@s_t0_s0", "--episodes", "4")
+def test_eval_scores_the_best_checkpoint(trained):
+    cwd, run_dir = trained
+    result = run(cwd, str(run_dir / "s_t0_spec.json"), "s", "eval@s_t0_s0", "--episodes", "4")
     assert result.returncode == 0, result.stderr
     metrics = json.loads((run_dir / "info" / "s_t0_s0_eval_metrics.json").read_text())
     assert metrics["episodes"] == 4 and metrics["min_return"] <= metrics["mean_return"] <= metrics["max_return"]

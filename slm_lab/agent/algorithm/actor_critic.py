@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from slm_lab.agent.algorithm import policy_util
-from slm_lab.agent.algorithm.base import NAN, Algorithm
+from slm_lab.agent.algorithm.base import NAN, Algorithm, CompileSpec
 from slm_lab.agent.algorithm.reinforce import Reinforce
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.net import net_util
@@ -81,7 +81,7 @@ class PercentileScale:
 
 
 class ActorCritic(Algorithm):
-    class Spec(Reinforce.Spec):  # REINFORCE's keys too, as in the original (center_return is unread)
+    class Spec(Reinforce.Spec, CompileSpec):  # REINFORCE's keys too, as in the original (center_return is unread)
         lam: float | None = None
         num_step_returns: int | None = None
         policy_loss_coef: float = 1.0
@@ -103,6 +103,7 @@ class ActorCritic(Algorithm):
         self.v_norm = RunningStd() if a.normalize_v_targets else None
         self.adv_scale = PercentileScale() if a.normalize_advantages == "percentile" else None
         self.loss_fn = net_util.get_loss_fn(spec.agent.net.loss_spec)
+        self.batch_loss_fn = self.compiled(self.calc_batch_loss)  # the nets' forwards, targets and losses
 
     def train_schedule(self) -> TrainSchedule:
         """On a memory of vector steps, a rollout of num_step_returns steps when given."""
@@ -136,36 +137,46 @@ class ActorCritic(Algorithm):
     def _to_value(self, raw: torch.Tensor) -> torch.Tensor:
         return math_util.symexp(raw) if self.algorithm_spec.symlog else raw
 
-    @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
         a = self.algorithm_spec
-        x = self.as_input(state)
-        pdparam = self.forward(x)[0] if self.shared else self.net(x)
-        action = policy_util.sample_action(
-            a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
-        return action.cpu().numpy()
+        with net_util.acting_mode(self.device):
+            x = self.as_input(state)
+            pdparam = self.forward(x)[0] if self.shared else self.net(x)
+            action = policy_util.sample_action(
+                a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
+            return action.cpu().numpy()
 
-    @torch.no_grad()
-    def calc_next_v(self, batch: dict[str, torch.Tensor], v_preds: torch.Tensor) -> torch.Tensor:
-        """V(s'_t) over a (T, num_envs) batch, with a forward pass only where v_preds lacks it.
-
-        Within an episode s'_t is s_{t+1}, whose value is v_preds[t + 1]. The batch's last step
-        and the truncated steps (s'_t is the final observation) need their own pass; at a
-        termination V(s'_t) is masked out by the targets, so the next row's value is harmless.
-        """
-        next_v = torch.empty_like(v_preds)
-        next_v[:-1] = v_preds[1:]
+    @staticmethod
+    def boot_rows(batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The (T, num_envs) steps whose s'_t is not the next row's state: the truncated steps
+        (s'_t is the final observation) and the batch's last step."""
         own = batch["truncateds"].clone()
         own[-1] = True
-        next_v[own] = self.calc_v(batch["next_states"][own])
-        return next_v
+        return own
 
     @torch.no_grad()
-    def calc_advs_v_targets(self, batch: dict[str, torch.Tensor],
-                            v_preds: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def calc_boot_v(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """V(s'_t) at the boot_rows, 0 elsewhere: a forward pass over those rows only, whose
+        count depends on the data (so it runs before, not inside, a compiled loss)."""
+        own = self.boot_rows(batch)
+        boot_v = torch.zeros_like(batch["rewards"])
+        boot_v[own] = self.calc_v(batch["next_states"][own]).to(boot_v.dtype)
+        return boot_v
+
+    @staticmethod
+    def calc_next_v(batch: dict[str, torch.Tensor], v_preds: torch.Tensor, boot_v: torch.Tensor) -> torch.Tensor:
+        """V(s'_t) over a (T, num_envs) batch: within an episode s'_t is s_{t+1}, whose value is
+        v_preds[t + 1]; boot_v at the boot_rows. At a termination V(s'_t) is masked out by the
+        targets, so the next row's value is harmless."""
+        shifted = torch.cat([v_preds[1:], boot_v[-1:]])
+        return torch.where(ActorCritic.boot_rows(batch), boot_v, shifted)
+
+    @torch.no_grad()
+    def calc_advs_v_targets(self, batch: dict[str, torch.Tensor], v_preds: torch.Tensor,
+                            boot_v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Advantages and value targets over a (T, num_envs) batch (see the module docstring)."""
         a = self.algorithm_spec
-        next_v = self.calc_next_v(batch, v_preds)
+        next_v = self.calc_next_v(batch, v_preds, boot_v)
         r, term, trunc = batch["rewards"], batch["terminateds"], batch["truncateds"]
         if a.lam is not None:
             advs = math_util.calc_gaes(r, term, trunc, v_preds, next_v, a.gamma, a.lam)
@@ -220,18 +231,22 @@ class ActorCritic(Algorithm):
         if not self.schedule.due(self.memory):
             return NAN
         batch = self.to_device(self.sample())
+        self.loss = self.step_nets(*self.batch_loss_fn(batch, self.calc_boot_v(batch)))
+        return self.loss
+
+    def calc_batch_loss(self, batch: dict[str, torch.Tensor],
+                        boot_v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(policy loss, value loss) of the batch: one forward pass over its states gives the
+        policy, V(s) for the value loss and, detached, for the advantages and targets."""
         valid = batch.get("valid")  # an episodic memory's steps of finished episodes
         pdparam, raw_v = self.forward(batch["states"])
-        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v.detach()))
+        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v.detach()), boot_v)
         actions = batch["actions"]
         if valid is not None:
             pdparam = [p[valid] for p in pdparam] if isinstance(pdparam, list) else pdparam[valid]
             raw_v, advs, v_targets, actions = raw_v[valid], advs[valid], v_targets[valid], actions[valid]
         pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)
-        policy_loss = self.calc_policy_loss(pd, actions, advs)
-        val_loss = self.calc_val_loss(raw_v, v_targets)
-        self.loss = self.step_nets(policy_loss, val_loss)
-        return self.loss
+        return self.calc_policy_loss(pd, actions, advs), self.calc_val_loss(raw_v, v_targets)
 
     def step_nets(self, policy_loss: torch.Tensor, val_loss: torch.Tensor) -> torch.Tensor:
         """One optimiser step: on the summed loss for a shared net, else one per net."""

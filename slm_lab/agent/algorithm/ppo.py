@@ -17,7 +17,7 @@ from pydantic import Field
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.actor_critic import ActorCritic
-from slm_lab.agent.algorithm.base import NAN, CompileSpec
+from slm_lab.agent.algorithm.base import NAN
 from slm_lab.agent.algorithm.train_schedule import TrainSchedule
 from slm_lab.agent.memory.onpolicy import OnPolicyBatchReplay
 from slm_lab.lib import math_util
@@ -40,7 +40,7 @@ def clipped_val_loss(v: torch.Tensor, old_v: torch.Tensor, v_targets: torch.Tens
 
 
 class PPO(ActorCritic):
-    class Spec(ActorCritic.Spec, CompileSpec):
+    class Spec(ActorCritic.Spec):
         lam: float | None = 0.95
         clip_eps_spec: ScheduleSpec = ScheduleSpec(start_val=0.2)
         time_horizon: int = Field(128, ge=1)  # vector steps per rollout
@@ -65,7 +65,7 @@ class PPO(ActorCritic):
         """The rollout flattened to (T · num_envs, ...) with advantages, targets and π_old's log-probs."""
         batch = self.to_device(self.sample())
         pdparam, raw_v = self.forward(batch["states"])
-        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v))
+        advs, v_targets = self.calc_advs_v_targets(batch, self._to_value(raw_v), self.calc_boot_v(batch))
         pd = policy_util.init_action_pd(self.algorithm_spec.action_pdtype, self.env.action_space, pdparam)
         data = {"states": batch["states"], "actions": batch["actions"], "advs": advs,
                 "v_targets": v_targets, "old_log_probs": pd.log_prob(batch["actions"]), "old_raw_v": raw_v}

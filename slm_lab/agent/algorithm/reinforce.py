@@ -13,6 +13,7 @@ import torch
 
 from slm_lab.agent.algorithm import policy_util
 from slm_lab.agent.algorithm.base import NAN, Algorithm, AlgorithmSpec
+from slm_lab.agent.net import net_util
 from slm_lab.lib import math_util
 from slm_lab.spec.base import ScheduleSpec
 
@@ -31,13 +32,13 @@ class Reinforce(Algorithm):
         self.explore_var = policy_util.Schedule(a.explore_var_spec, default=float("nan"))
         self.entropy_bonus = policy_util.EntropyBonus(self.entropy_coef)
 
-    @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
         a = self.algorithm_spec
-        pdparam = self.net(self.as_input(state))
-        action = policy_util.sample_action(
-            a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
-        return action.cpu().numpy()
+        with net_util.acting_mode(self.device):
+            pdparam = self.net(self.as_input(state))
+            action = policy_util.sample_action(
+                a.action_policy, a.action_pdtype, self.env.action_space, pdparam, self.explore_var.val)
+            return action.cpu().numpy()
 
     def train(self) -> torch.Tensor:
         if not self.schedule.due(self.memory):

@@ -152,12 +152,12 @@ class SoftActorCritic(Algorithm):
         """Env action from the pre-tanh sample: center + scale · tanh(u)."""
         return self.action_center + self.action_scale * torch.tanh(u)
 
-    @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
-        if self.clock.frame < self.schedule.start:
-            return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
-        u = self.action_pd(self.as_input(state)).sample()
-        return (u if self.is_discrete else self.squash(u)).cpu().numpy()
+        with net_util.acting_mode(self.device):
+            if self.clock.frame < self.schedule.start:
+                return policy_util.random_action(self.env.action_space, self.env.num_envs).numpy()
+            u = self.action_pd(self.as_input(state)).sample()
+            return (u if self.is_discrete else self.squash(u)).cpu().numpy()
 
     # --- losses ---
 

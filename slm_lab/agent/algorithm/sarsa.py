@@ -54,10 +54,10 @@ class SARSA(Algorithm):
         return policy_util.sample_action(a.action_policy, a.action_pdtype, self.env.action_space,
                                          q, self.explore_var.val)
 
-    @torch.no_grad()
     def act(self, state: np.ndarray) -> np.ndarray:
-        q = self.net(self.as_input(state))
-        return self.policy(q).cpu().numpy()
+        with net_util.acting_mode(self.device):
+            q = self.net(self.as_input(state))
+            return self.policy(q).cpu().numpy()
 
     def next_actions(self, batch: dict[str, torch.Tensor], next_q: torch.Tensor) -> torch.Tensor:
         """a_{t+1} from the batch (T, num_envs); from the policy where the batch does not have it."""

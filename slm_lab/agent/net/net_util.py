@@ -236,6 +236,13 @@ def autocast_bf16(precision: str, device: torch.device, net_name: str) -> bool:
     return False
 
 
+def acting_mode(device: torch.device):
+    """The grad mode of acting: torch.inference_mode (no autograd graph, nor the view and version
+    tracking that no_grad keeps), or no_grad on a lazy-tensor device (torch._lazy, XLA), whose
+    backends lack inference mode's view kernels."""
+    return torch.no_grad() if device.type in ("lazy", "xla") else torch.inference_mode()
+
+
 def get_device(gpu: bool | str) -> torch.device:
     """cuda when the spec asks for it (True or 'auto') and one is present, else cpu."""
     return torch.device("cuda" if gpu and torch.cuda.is_available() else "cpu")

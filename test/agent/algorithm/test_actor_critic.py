@@ -36,7 +36,7 @@ def test_targets_bootstrap_through_truncation_not_termination(algorithm, advs, v
     alg = agent.algorithm
     alg.calc_v = lambda s: s[..., 0]
     batch = fake_batch()
-    adv, tar = alg.calc_advs_v_targets(batch, batch["states"][..., 0])
+    adv, tar = alg.calc_advs_v_targets(batch, batch["states"][..., 0], alg.calc_boot_v(batch))
     assert torch.allclose(adv.squeeze(1), torch.tensor(advs, dtype=torch.float32))
     assert torch.allclose(tar.squeeze(1), torch.tensor(v_targets, dtype=torch.float32))
 
@@ -54,7 +54,7 @@ def test_next_values_reuse_the_next_rows_values_and_forward_only_the_rest():
         state = next_state
     batch = agent.memory.sample()
     assert batch["truncateds"].any() and batch["terminateds"].any()
-    next_v = alg.calc_next_v(batch, alg.calc_v(batch["states"]))
+    next_v = alg.calc_next_v(batch, alg.calc_v(batch["states"]), alg.calc_boot_v(batch))
     every = alg.calc_v(batch["next_states"])
     live = ~batch["terminateds"]  # at a termination V(s') is masked out
     assert torch.allclose(next_v[live], every[live], atol=1e-6)

@@ -1,4 +1,4 @@
-"""`agent.algorithm.compile`: PPO's minibatch loss and the DQN family's Q loss as one torch.compile
+"""`agent.algorithm.compile`: A2C's batch loss, PPO's minibatch loss and the DQN family's Q loss as one torch.compile
 graph (SAC's and CrossQ's critics: test_sac.py). The compiled loss must give eager's numbers to
 rounding, in one graph, compiled again at most once when a decaying coefficient moves."""
 
@@ -11,6 +11,7 @@ from slm_lab.agent.algorithm.base import has_cpp_compiler
 from slm_lab.lib.error import SpecError
 from slm_lab.spec.validate import load_spec_dict
 from test.agent.algorithm.learning import cartpole_spec, learn, make_agent, train_agent
+from test.agent.algorithm.test_actor_critic import A2C_NET, a2c
 from test.agent.algorithm.test_dqn import dqn_spec
 from test.agent.algorithm.test_ppo import PPO_NET
 
@@ -64,6 +65,23 @@ def test_ppo_minibatch_loss_compiled_gives_eagers_numbers_and_one_more_graph_whe
 
 
 @needs_cxx
+def test_a2c_batch_loss_compiled_gives_eagers_numbers():
+    # GAE here; n-step returns compile in test_compiled_loss_trains_in_the_loop
+    alg = make_agent(cartpole_spec(a2c(lam=0.95, compile=True), A2C_NET, max_frame=100)).algorithm
+    t, n = 8, 4  # a rollout of 8 vector steps of 4 envs, with terminations and truncations
+    batch = {"states": torch.randn(t, n, 4), "next_states": torch.randn(t, n, 4), "actions": torch.randint(2, (t, n)),
+             "rewards": torch.randn(t, n), "terminateds": torch.rand(t, n) < 0.2, "truncateds": torch.rand(t, n) < 0.2}
+    torch._dynamo.utils.counters.clear()
+    # V(s') of the truncated and last steps is an input: a forward over a data-dependent count of rows
+    args = (batch, alg.calc_boot_v(batch))
+    sides = eager_and_compiled(alg.calc_batch_loss, alg.batch_loss_fn, args, [alg.net, alg.critic_net])
+    assert_one_graph_with_eagers_numbers(sides)
+    batch["truncateds"] = torch.rand(t, n) < 0.5  # another rollout's episode ends: the same graph
+    alg.batch_loss_fn(batch, alg.calc_boot_v(batch))
+    assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == 1
+
+
+@needs_cxx
 @pytest.mark.parametrize("name, memory", [
     ("DQN", {"name": "Replay", "batch_size": 32, "max_size": 100}),
     ("DoubleDQN", {"name": "PrioritizedReplay", "alpha": 0.6, "epsilon": 1e-4, "batch_size": 32, "max_size": 100}),
@@ -81,12 +99,14 @@ def test_dqn_q_loss_compiled_gives_eagers_numbers(name, memory):
 
 
 @needs_cxx
-@pytest.mark.parametrize("name", ["SoftActorCritic", "DoubleDQN"])
+@pytest.mark.parametrize("name", ["SoftActorCritic", "DoubleDQN", "ActorCritic"])
 def test_compiled_loss_trains_in_the_loop(name):
-    # SAC's critics' step (beside its eager actor step) and DQN's with PER's priority updates,
-    # a few hundred gradient steps through the loop, as a run makes them
+    # SAC's critics' step (beside its eager actor step), DQN's with PER's priority updates and
+    # A2C's on rollouts, a few hundred gradient steps through the loop, as a run makes them
     net = {"type": "MLPNet", "hid_layers": [16], "optim_spec": {"name": "Adam", "lr": 1e-3}}
-    if name == "SoftActorCritic":
+    if name == "ActorCritic":
+        d = cartpole_spec(a2c(num_step_returns=5, compile=True), net, max_frame=2400)
+    elif name == "SoftActorCritic":
         d = cartpole_spec({"name": name, "action_pdtype": "Categorical", "training_start_step": 100,
                            "training_iter": 1, "compile": True}, net, {"name": "Replay", "batch_size": 32,
                                                                           "max_size": 1000}, max_frame=600)
@@ -114,6 +134,7 @@ def test_ppo_with_compile_learns_cartpole():
     cartpole_spec({"name": "SoftActorCritic", "compile": True}, {"type": "MLPNet", "hid_layers": [8]},
                   {"name": "Replay", "batch_size": 8, "max_size": 100}),
     cartpole_spec({**PPO, "compile": True}, PPO_NET),
+    cartpole_spec(a2c(compile=True), A2C_NET),
     dqn_spec("DoubleDQN", compile=True),
 ])
 def test_compile_without_a_cpp_compiler_is_a_spec_error(monkeypatch, spec):

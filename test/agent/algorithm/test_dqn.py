@@ -133,7 +133,7 @@ def test_registered():
         assert name in ALGORITHMS and name not in PLANNED_ALGORITHMS
 
 
-def run_cartpole(tmp_path, name, memory, net_type="MLPNet", seed=42):
+def run_cartpole(tmp_path, name, memory, net_type="MLPNet", seed=42, training_iter=2):
     d = dqn_spec(name, memory=memory, max_frame=10_000,
                  net={"type": net_type, "hid_layers": [64], "hid_layers_activation": "selu", "clip_grad_val": 0.5,
                       "optim_spec": {"name": "Adam", "lr": 0.01},
@@ -142,7 +142,7 @@ def run_cartpole(tmp_path, name, memory, net_type="MLPNet", seed=42):
                  action_pdtype="Categorical", action_policy="boltzmann", gamma=0.99,
                  explore_var_spec={"name": "linear_decay", "start_val": 5.0, "end_val": 0.5,
                                    "start_step": 0, "end_step": 4000},
-                 training_batch_iter=2, training_iter=2, training_frequency=4, training_start_step=32)
+                 training_batch_iter=2, training_iter=training_iter, training_frequency=4, training_start_step=32)
     d["meta"]["eval_frequency"] = 500
     return Session(load_spec_dict(d), RunDir.create("dqn", tmp_path), 0, 0, seed=seed).run()
 
@@ -154,6 +154,8 @@ def test_dqn_learns_cartpole(tmp_path):
 
 
 def test_dueling_double_dqn_per_learns_cartpole(tmp_path):
+    # half the DQN test's gradient steps (training_iter 1): seeds 42, 0, 1, 2, 3 gave
+    # total_reward_ma 179.9, 168.8, 177.8, 180.3, 174.4 (2026-12-24)
     memory = {"name": "PrioritizedReplay", "alpha": 0.6, "epsilon": 0.0001, "batch_size": 32, "max_size": 10000}
-    metrics = run_cartpole(tmp_path, "DoubleDQN", memory, net_type="DuelingMLPNet")
+    metrics = run_cartpole(tmp_path, "DoubleDQN", memory, net_type="DuelingMLPNet", training_iter=1)
     assert metrics["total_reward_ma"] > 100, metrics
