@@ -15,6 +15,7 @@ from torch import nn
 
 from slm_lab.agent.agent import Agent
 from slm_lab.agent.greedy import policy_module
+from slm_lab.agent.net import net_util
 from slm_lab.env import Env
 from slm_lab.lib.error import LabError
 
@@ -55,10 +56,10 @@ class Policy:
         actions = self._greedy(batch) if deterministic else self._sample(batch)
         return actions[0] if single else actions
 
-    @torch.no_grad()
     def _greedy(self, batch: np.ndarray) -> np.ndarray:
         device = self.module[1].net.device
-        return self.module(torch.from_numpy(np.ascontiguousarray(batch)).to(device)).cpu().numpy()
+        with net_util.acting_mode(device):
+            return self.module(torch.from_numpy(np.ascontiguousarray(batch)).to(device)).cpu().numpy()
 
     def _sample(self, batch: np.ndarray) -> np.ndarray:
         states = batch if self._obs_norm is None else self._obs_norm.normalize(batch.astype(np.float32))
