@@ -127,36 +127,37 @@ def sac_step(batched: bool = False, compiled_nets: bool = False) -> Callable[[],
     return step
 
 
-def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+def lab_algorithm(spec):
+    """The algorithm of a loaded spec, built in its env with seed 0."""
     from slm_lab.agent.agent import Agent
     from slm_lab.env import make_env
     from slm_lab.lib import util
-    from slm_lab.spec.validate import load_spec_dict
 
     util.set_random_seed(0)
-    spec = load_spec_dict(lab_spec(1000, compile_key))
-    alg = Agent(spec, make_env(spec.env, 0)).algorithm
+    return Agent(spec, make_env(spec.env, 0)).algorithm
+
+
+def library_spec(file: str, name: str, compile_key: bool):
+    """A library spec with `compile` as given."""
+    from slm_lab.spec.validate import load_spec
+
+    spec = load_spec(str(LAB_SPECS / file), name)
+    spec.agent.algorithm.compile = compile_key
+    return spec
+
+
+def lab_sac_step(compile_key: bool) -> Callable[[], torch.Tensor]:
+    from slm_lab.spec.validate import load_spec_dict
+
+    alg = lab_algorithm(load_spec_dict(lab_spec(1000, compile_key)))
     b = SB3["batch_size"]
     batch = {"states": torch.randn(b, 3), "actions": torch.rand(b, 1) * 4 - 2, "rewards": torch.randn(b),
              "next_states": torch.randn(b, 3), "terminateds": torch.zeros(b, dtype=torch.bool)}
     return lambda: alg.train_step(batch)
 
 
-def lab_algorithm(file: str, name: str, compile_key: bool):
-    """The algorithm of a library spec, with `compile` as given."""
-    from slm_lab.agent.agent import Agent
-    from slm_lab.env import make_env
-    from slm_lab.lib import util
-    from slm_lab.spec.validate import load_spec
-
-    util.set_random_seed(0)
-    spec = load_spec(str(LAB_SPECS / file), name)
-    spec.agent.algorithm.compile = compile_key
-    return Agent(spec, make_env(spec.env, 0)).algorithm
-
-
 def lab_ppo_step(compile_key: bool) -> Callable[[], torch.Tensor]:
-    alg = lab_algorithm("ppo/ppo_lunar.json", "ppo_lunar", compile_key)
+    alg = lab_algorithm(library_spec("ppo/ppo_lunar.json", "ppo_lunar", compile_key))
     n = alg.algorithm_spec.minibatch_size
     mb = {"states": torch.randn(n, 8), "actions": torch.randint(4, (n,)), "advs": torch.randn(n),
           "v_targets": torch.randn(n), "old_log_probs": -torch.rand(n), "old_raw_v": torch.randn(n)}
@@ -165,7 +166,7 @@ def lab_ppo_step(compile_key: bool) -> Callable[[], torch.Tensor]:
 
 
 def lab_a2c_step(compile_key: bool) -> Callable[[], torch.Tensor]:
-    alg = lab_algorithm("a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", compile_key)
+    alg = lab_algorithm(library_spec("a2c/a2c_gae_cartpole.json", "a2c_nstep_cartpole", compile_key))
     t, n = alg.algorithm_spec.num_step_returns, alg.env.num_envs
     batch = {"states": torch.randn(t, n, 4), "next_states": torch.randn(t, n, 4), "actions": torch.randint(2, (t, n)),
              "rewards": torch.ones(t, n), "terminateds": torch.rand(t, n) < 0.05,
