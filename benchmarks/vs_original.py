@@ -23,7 +23,7 @@ from ours in what it can be told:
   into that copy of the spec (ours gets them as `--set meta.max_session=N --set
   env.max_frame=F`); --set VAR=VALUE goes to both labs and fills placeholders in both;
 - it draws each session's seed from the clock, so --seed reaches ours only
-  (`meta.random_seed`: sessions get seed, seed + 1, ...);
+  (`meta.random_seed`: session s gets seed + s · num_envs);
 - it writes its run folder under its own source folder (`data/` beside its `slm_lab/`);
 - by default it gives every session as many torch threads as the machine has cores (ours
   shares the cores out among the sessions); --original-threads N runs it with its own

@@ -184,7 +184,7 @@ MEANINGS = {
         "search": "the original lab's search algorithm name; searches run on Ray Tune",
         "search_resources": "resources per search trial, e.g. `{\"cpu\": 2, \"gpu\": 0.25}`; unset: a CPU per session",
         "search_scheduler": "ASHA early stopping, e.g. `{\"grace_period\": 40000, \"reduction_factor\": 3}` (frames)",
-        "random_seed": "seed of session 0 (session s gets random_seed + s); unset: a fresh one, recorded",
+        "random_seed": "seed of session 0 (session s gets random_seed + s · env.num_envs, its env copies the seeds after it); unset: a fresh one, recorded",
         "checkpoint_memory": "also checkpoint a replay memory (up to 2 GiB) so that train@ resumes it",
         "trackers": ("experiment trackers beside TensorBoard, e.g. `[\"mlflow\", \"wandb\"]` "
                      "(`pip install 'slm-lab[trackers]'`); each session is one tracker run"),

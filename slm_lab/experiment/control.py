@@ -184,7 +184,7 @@ class Trial:
     def run(self) -> dict:
         spec_dict = spec_to_dict(self.spec)
         seeds = recorded_seeds(self.run_dir, self.prename, self.spec.meta.max_session) if self.resume else \
-            [self.seed + s for s in range(self.spec.meta.max_session)]
+            session_seeds(self.seed, self.spec.meta.max_session, self.spec.env.num_envs)
         self.run_dir.write_spec(self.spec.name, spec_dict, self.prename, seeds=seeds, trial=self.trial)
         if self.spec.meta.distributed:  # the original lab's split: the workers share the frame budget
             spec_dict["env"]["max_frame"] = self.spec.env.max_frame // self.spec.meta.max_session
@@ -251,6 +251,14 @@ class Trial:
             return GlobalNets.from_algorithm(agent.algorithm, spec.meta.distributed)
         finally:
             env.close()
+
+
+def session_seeds(seed: int, max_session: int, num_envs: int) -> list[int]:
+    """Session s's seed: seed + s · num_envs. Sub-env i of a session resets with its seed + i
+    (make_env), so each session's env copies take a block of seeds of their own and no two
+    sessions replay one env stream (with seed + s, sessions 0 and 1 of a 4-env trial shared 3 of
+    their 4 copies' episodes); with one env per session it is seed + s, as in the original lab."""
+    return [seed + s * num_envs for s in range(max_session)]
 
 
 def recorded_seeds(run_dir: RunDir, prename: str, max_session: int) -> list[int]:

@@ -1,5 +1,6 @@
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -7,7 +8,7 @@ import torch
 from slm_lab.experiment.control import Trial
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
-from slm_lab.spec.validate import load_spec_dict
+from slm_lab.spec.validate import load_spec_dict, spec_to_dict
 
 
 def spec(max_session, seed, env="test.experiment.crash_env:CrashOnSeed1001"):
@@ -43,6 +44,19 @@ def test_session_seeds_are_recorded(tmp_path):
     record = json.loads(run_dir.spec_file("c_t0_s0").read_text())["_run"]
     assert record["seed"] == 4 and record["session"] == 0
     assert json.loads(run_dir.spec_file("c_t0").read_text())["_run"]["seeds"] == [4]
+
+
+def test_each_session_gets_a_block_of_env_seeds_of_its_own():
+    from slm_lab.env import make_env
+    from slm_lab.experiment.control import session_seeds
+
+    assert session_seeds(10, 3, 1) == [10, 11, 12]  # one env per session: seed + s, as the original lab
+    assert session_seeds(10, 3, 4) == [10, 14, 18]
+    env_spec = load_spec_dict({**spec_to_dict(spec(2, seed=7)), "env": {"name": "CartPole-v1", "num_envs": 4,
+                                                                       "max_frame": 200}}).env
+    first_obs = np.concatenate([make_env(env_spec, s).reset() for s in session_seeds(7, 2, 4)])
+    # with seeds 7 and 8, session 1's first three copies would replay session 0's last three
+    assert len({tuple(row) for row in first_obs}) == 8
 
 
 def test_a_session_flushes_subnormal_floats_to_zero(tmp_path):

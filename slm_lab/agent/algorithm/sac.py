@@ -268,7 +268,8 @@ class SoftActorCritic(Algorithm):
     def state_dict(self) -> dict:
         return {**super().state_dict(), "log_alpha": self.log_alpha.detach().clone(),
                 "alpha_optim": self.alpha_optim.state_dict(),
-                "targets": self.targets.state_dict()}
+                "targets": self.targets.state_dict(),
+                "train_iter_count": self.train_iter_count}  # the policy_delay phase
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
@@ -277,3 +278,4 @@ class SoftActorCritic(Algorithm):
         self.alpha = self.log_alpha.detach().exp()
         self.alpha_optim.load_state_dict(state["alpha_optim"])
         self.targets.load_state_dict(state["targets"])
+        self.train_iter_count = state.get("train_iter_count", 0)  # checkpoints before 2026-12-24 lack it

@@ -177,6 +177,19 @@ class Replay(Memory):
                 self.frame_store.load_state_dict(frames)
             else:
                 self.latest_next = self.buffers.pop("latest_next")
+                self._end_saved_episodes()
+
+    def _end_saved_episodes(self) -> None:
+        """A resumed run resets its envs, so the episodes the newest saved row leaves unfinished
+        end there: truncated, with the saved next states as their final states (else that row's
+        next states would become the resumed run's first states). The frames layout keeps them
+        as side frames itself (FrameStore.write)."""
+        if self.size == 0:
+            return
+        b, t = self.buffers, (self.head - 1) % self.rows
+        cut = ~(b["terminateds"][t] | b["truncateds"][t])
+        b["final_states"][t, cut] = self.latest_next[cut]
+        b["truncateds"][t, cut] = True
 
     def sample_idxs(self, batch_size: int) -> np.ndarray:
         """Uniform flat indices (time row * num_envs + env) over the filled rows."""

@@ -58,6 +58,15 @@ def test_sac_discrete_v_next_is_exact_expectation():
     assert torch.allclose(alg.calc_v_next(s), expected, atol=1e-6)
 
 
+def test_a_resume_keeps_the_policy_delay_phase():
+    spec = cartpole_spec({"name": "SoftActorCritic", "action_pdtype": "Categorical", "policy_delay": 3},
+                         SAC_NET, SAC_MEMORY, max_frame=100)
+    trained, fresh = make_agent(spec).algorithm, make_agent(spec).algorithm
+    trained.train_iter_count = 7  # next critic step is the 8th: the actor steps on the 9th
+    fresh.load_state_dict(trained.state_dict())
+    assert fresh.train_iter_count == 7
+
+
 def test_sac_continuous_acts_inside_the_box():
     agent = make_agent(cartpole_spec({"name": "SoftActorCritic", "training_start_step": 0}, SAC_NET,
                                      SAC_MEMORY, max_frame=100, env="Pendulum-v1"))

@@ -120,6 +120,21 @@ def test_state_dict_round_trip():
     assert other._gather(np.arange(3))["next_states"].tolist() == mem._gather(np.arange(3))["next_states"].tolist()
 
 
+def test_a_restored_replay_ends_its_unfinished_episodes_at_the_newest_row():
+    mem = make(max_size=8, num_envs=2)
+    step(mem, 0, num_envs=2)
+    step(mem, 1, num_envs=2, terminated=np.array([True, False]), final=np.array([[9, 0], [2, 1]], np.float32))
+    other = make(max_size=8, num_envs=2)
+    other.load_state_dict(mem.state_dict())
+    reset = np.array([[50, 0], [50, 1]], np.float32)  # the resumed run's first states: a new episode each
+    other.update(reset, np.arange(2), np.zeros(2, np.float32), reset + 1, np.zeros(2, bool), np.zeros(2, bool))
+    row1 = other._gather(np.array([2, 3]))  # row 1, envs 0 and 1
+    # env 0 had terminated: unchanged; env 1's episode was cut by the stop: truncated, its saved
+    # next state (2, 1) kept instead of the reset state (50, 1)
+    assert row1["terminateds"].tolist() == [True, False] and row1["truncateds"].tolist() == [False, True]
+    assert row1["next_states"].tolist() == [[9.0, 0.0], [2.0, 1.0]]
+
+
 @pytest.mark.parametrize("batch_size", [1, 64])
 def test_sample_shapes(batch_size):
     mem = make(max_size=50, batch_size=batch_size, num_envs=4)
