@@ -257,7 +257,7 @@ def session_seeds(seed: int, max_session: int, num_envs: int) -> list[int]:
     """Session s's seed: seed + s · num_envs. Sub-env i of a session resets with its seed + i
     (make_env), so each session's env copies take a block of seeds of their own and no two
     sessions replay one env stream (with seed + s, sessions 0 and 1 of a 4-env trial shared 3 of
-    their 4 copies' episodes); with one env per session it is seed + s, as in the original lab."""
+    their 4 copies' episodes); with one env per session it is seed + s, as before."""
     return [seed + s * num_envs for s in range(max_session)]
 
 

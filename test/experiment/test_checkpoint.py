@@ -90,7 +90,14 @@ def test_save_load_restore_puts_agent_env_and_memory_back(tmp_path):
     assert fresh_env.clock.state_dict()["frame"] == 40 and fresh_env.clock.epi == env.clock.epi
     assert (fresh.memory.size, fresh.memory.head, fresh.memory.seen_size) == \
         (agent.memory.size, agent.memory.head, agent.memory.seen_size)
-    for key, buffer in agent.memory.buffers.items():
+    saved = {k: v.copy() for k, v in agent.memory.buffers.items()}
+    # the resumed run resets its envs: the newest row's unfinished episodes end there, truncated
+    newest = (agent.memory.head - 1) % agent.memory.rows
+    cut = ~(saved["terminateds"][newest] | saved["truncateds"][newest])
+    assert cut.any()
+    saved["final_states"][newest, cut] = agent.memory.latest_next[cut]
+    saved["truncateds"][newest, cut] = True
+    for key, buffer in saved.items():
         np.testing.assert_array_equal(fresh.memory.buffers[key], buffer, err_msg=key)
     # and the RNGs are back at the saved moment: the restored agent makes the same draws
     assert [fresh.act(state).tolist() for _ in range(5)] == actions
