@@ -5,7 +5,8 @@ import pandas as pd
 import pytest
 import torch
 
-from slm_lab.experiment.control import Trial
+from slm_lab.env import make_env
+from slm_lab.experiment.control import Trial, session_seeds
 from slm_lab.experiment.run_data import RunDir
 from slm_lab.lib.error import LabError
 from slm_lab.spec.validate import load_spec_dict, spec_to_dict
@@ -47,10 +48,7 @@ def test_session_seeds_are_recorded(tmp_path):
 
 
 def test_each_session_gets_a_block_of_env_seeds_of_its_own():
-    from slm_lab.env import make_env
-    from slm_lab.experiment.control import session_seeds
-
-    assert session_seeds(10, 3, 1) == [10, 11, 12]  # one env per session: seed + s, as the original lab
+    assert session_seeds(10, 3, 1) == [10, 11, 12]  # one env per session: seed + s, as before
     assert session_seeds(10, 3, 4) == [10, 14, 18]
     env_spec = load_spec_dict({**spec_to_dict(spec(2, seed=7)), "env": {"name": "CartPole-v1", "num_envs": 4,
                                                                        "max_frame": 200}}).env
