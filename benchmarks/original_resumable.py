@@ -86,7 +86,7 @@ def _try_ckpt(try_ckpt):
         try_ckpt(self, agent, env)
         frame = env.get()
         if util.frame_mod(frame, env.eval_frequency, env.num_envs) and frame < env.max_frame:
-            save(self, Path(os.environ["RESUME_FILE"]))
+            save(self, self._resume_path)
     return saving_try_ckpt
 
 
@@ -136,7 +136,6 @@ def session(args):
     work = Path(args.work).resolve()
     os.chdir(work)
     path = work / f"session{args.s}.pkl"
-    os.environ["RESUME_FILE"] = str(path)
     if path.exists():
         sess = load(path)
     else:
@@ -144,6 +143,7 @@ def session(args):
         for _ in range(args.s + 1):
             spec_util.tick(spec, "session")
         sess = Session(spec)
+    sess._resume_path = path  # set after a load too, so a moved WORK saves where it now is
     metrics = sess.run()
     with open(work / f"session{args.s}_metrics.pkl", "wb") as f:
         pickle.dump(metrics, f)

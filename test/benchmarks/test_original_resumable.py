@@ -118,8 +118,7 @@ FAKE = {
         def override_spec(spec, mode):
             return spec
         def tick(spec, unit):
-            key = {"trial": "trial", "session": "session"}[unit]
-            spec["meta"][key] = spec["meta"].get(key, -1) + 1
+            spec["meta"][unit] = spec["meta"].get(unit, -1) + 1
             spec["meta"]["predir"] = "data/toy"
         def save(spec, unit):
             pass
