@@ -175,8 +175,13 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def main(argv=None):
+def allow_unpickling():
+    """The clock wrappers' lookup fit to be unpickled (`_delegate`); a saved session needs it to load."""
     wrappers.ClockWrapper.__getattr__ = wrappers.VectorClockWrapper.__getattr__ = _delegate
+
+
+def main(argv=None):
+    allow_unpickling()
     Agent.update = _update(Agent.update)
     Session.try_ckpt = _try_ckpt(Session.try_ckpt)
     args = parse_args(argv)

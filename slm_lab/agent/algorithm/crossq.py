@@ -8,7 +8,7 @@ gives the target (eq. 4 of the paper):
     y = r + γ (1 − term) [min_i Q_i(s', a') − α log π(a'|s')]
 
 The actor reads the critics in eval mode (running statistics). log α is clamped to
-log_alpha_max when the spec gives one.
+[log_alpha_min, log_alpha_max] after each step, as in SAC.
 """
 
 from __future__ import annotations
