@@ -120,11 +120,14 @@ def _lab_optim(sd: dict, actor: bool) -> list[dict]:
 
 
 def write(dump_pt: str, run_folder: str, s: int) -> Path:
+    from slm_lab.experiment import checkpoint  # this lab's, so `write` runs under this lab's python
+    from slm_lab.lib import util
+
     root = Path(run_folder)
     path = next(root.glob(f"model/*_t*_s{s}_resume.pt"), None)
     if path is None:
         raise SystemExit(f"{root}: no resume checkpoint of session {s} (make one with meta.checkpoint_memory=true)")
-    ckpt = torch.load(path, weights_only=True)
+    ckpt = checkpoint.load(path)
     src = torch.load(dump_pt, weights_only=True)
     alg = ckpt["algorithm"]
     for name, sd in src["nets"].items():
@@ -146,7 +149,7 @@ def write(dump_pt: str, run_folder: str, s: int) -> Path:
     ckpt["env"]["clock"].update(frame=src["frame"], t=src["t"], epi=0, wall_t=0.0,
                                 opt_step=2 * steps + steps // src["policy_delay"])
     ckpt["session"] = {**ckpt["session"], "frame": src["frame"], "best_ma": float("-inf")}
-    torch.save(ckpt, path)
+    util.atomic_torch_save(ckpt, path)  # the session's only checkpoint: a kill mid-write must keep it whole
     for df in root.glob(f"info/*_t*_s{s}_session_df_*.csv"):
         df.unlink()
     print(f"{path}: session {s} resumes at the original's frame {src['frame']}")
