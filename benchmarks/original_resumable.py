@@ -1,7 +1,7 @@
 """The original SLM Lab's trial, one session per process, resumable after a kill.
 
     ORIGINAL_PYTHON benchmarks/original_resumable.py init SPEC_FILE SPEC_NAME WORK
-        [--sessions N] [--frames F]
+        [--sessions N] [--frames F] [--mask-autoreset-rows]
     ORIGINAL_PYTHON benchmarks/original_resumable.py session WORK S     # start or resume session S
     ORIGINAL_PYTHON benchmarks/original_resumable.py trial WORK         # the trial's metrics
 
@@ -22,6 +22,12 @@ the loaded spec, ticks the trial and saves its spec in the original's run folder
 original's source folder, `data/`) and as WORK/trial_spec.json. Start one `session` process
 per session, each with OMP_NUM_THREADS=1 for one core each. `trial` computes the trial metrics
 from the sessions' results once all have ended, as the original's Trial does.
+
+`--mask-autoreset-rows` makes a control of the original with one change, kept in WORK for every
+session and resume: its Replay never samples the row after an episode's end. Its vector env
+resets an env on the step after the episode ends (gymnasium's next-step autoreset), and the
+original stores that step as a transition (final observation, an ignored action, reward 0, the
+reset observation, not done) that the env never made; this lab's replay has no such row.
 benchmarks/vs_original.py --read-only reads the run folder then.
 """
 
@@ -115,6 +121,31 @@ def load(path: Path) -> Session:
     return session
 
 
+MASK_FILE = "mask_autoreset_rows"  # in WORK: the sessions run with mask_autoreset_rows()
+
+
+def mask_autoreset_rows():
+    """The original's Replay draws a batch again where it holds a row right after an ended
+    episode's row (the same env's transition one row, num_envs places, before)."""
+    from slm_lab.agent.memory.replay import Replay
+
+    sample_idxs = Replay.sample_idxs
+
+    def masked_sample_idxs(self, batch_size):
+        idxs = sample_idxs(self, batch_size)
+        while (after := _after_end(self, idxs)).any():
+            idxs[after] = np.random.randint(self.size, size=int(after.sum()))
+        return idxs
+
+    Replay.sample_idxs = masked_sample_idxs
+
+
+def _after_end(memory, idxs):
+    prev = (idxs - memory.ns_idx_offset) % memory.max_size
+    oldest_row = (idxs - memory.head - 1) % memory.max_size < memory.ns_idx_offset  # no row before it
+    return np.array([bool(memory.dones[j]) for j in prev]) & ~(oldest_row & (memory.size == memory.max_size))
+
+
 def init(args):
     work = Path(args.work).resolve()
     (work / "slm_lab" / "spec").mkdir(parents=True, exist_ok=True)
@@ -129,12 +160,17 @@ def init(args):
     spec_util.tick(spec, "trial")
     spec_util.save(spec, unit="trial")
     util.write(spec, str(work / "trial_spec.json"))
+    if args.mask_autoreset_rows:
+        (work / MASK_FILE).write_text("the original's Replay never samples the row after an episode's end\n")
     print(util.smart_path(spec["meta"]["predir"]))
 
 
 def session(args):
     work = Path(args.work).resolve()
     os.chdir(work)
+    if (work / MASK_FILE).exists():
+        mask_autoreset_rows()
+        logger.info("original_resumable: the rows after an episode's end are never sampled (--mask-autoreset-rows)")
     path = work / f"session{args.s}.pkl"
     if path.exists():
         sess = load(path)
@@ -168,6 +204,8 @@ def parse_args(argv):
     p.add_argument("work")
     p.add_argument("--sessions", type=int)
     p.add_argument("--frames", type=int)
+    p.add_argument("--mask-autoreset-rows", action="store_true",
+                   help="a control: the original's Replay never samples the row after an episode's end")
     p = sub.add_parser("session")
     p.add_argument("work")
     p.add_argument("s", type=int)

@@ -38,6 +38,16 @@ FAKE = {
                 self.opt.zero_grad(); loss.backward(); self.opt.step()
                 self.last = float(loss) + float(reward.sum())
     """,
+    "slm_lab/agent/memory/__init__.py": "",
+    "slm_lab/agent/memory/replay.py": """
+        import numpy as np
+        class Replay:  # the original's ring: one slot per env and step, envs interleaved
+            def __init__(self, max_size, num_envs):
+                self.max_size, self.ns_idx_offset, self.size, self.head = max_size, num_envs, 0, -1
+                self.dones = [None] * max_size
+            def sample_idxs(self, batch_size):
+                return np.random.randint(self.size, size=batch_size)
+    """,
     "slm_lab/env/__init__.py": "",
     "slm_lab/env/wrappers.py": """
         import gymnasium as gym
@@ -168,3 +178,43 @@ def test_a_killed_session_resumes_where_it_was_saved(fake_original, tmp_path):
     rows = _rows(plain, 0)
     assert [frame for frame, _ in rows] == list(range(2, 42, 2))
     assert _rows(killed, 0) == rows  # the same losses, env draws and noise from frame 22 on
+
+
+MASKED = """
+import sys
+sys.path.insert(0, {bench!r})
+import numpy as np
+import original_resumable as o
+from slm_lab.agent.memory.replay import Replay
+o.mask_autoreset_rows()
+full = Replay(8, 2)  # 4 rows of 2 envs, the newest at slots 2, 3: the oldest row is slots 4, 5
+full.size, full.head, full.dones = 8, 3, [False] * 8
+full.dones[4] = True  # env 0 ended in the oldest row: slot 6, its next row, is the reset step
+full.dones[3] = True  # env 1 ended in the newest row: its reset step is not stored yet
+np.random.seed(0)
+print(sorted(set(full.sample_idxs(5000).tolist())))
+part = Replay(8, 2)  # 3 rows filled, slots 0-5; env 1 ended in row 0, so slot 3 is its reset step
+part.size, part.head, part.dones = 6, 5, [False, True, False, False, False, False, None, None]
+print(sorted(set(part.sample_idxs(5000).tolist())))
+"""
+
+
+def test_mask_autoreset_rows_never_samples_the_row_after_an_end(fake_original, tmp_path):
+    fake, _ = fake_original
+    code = MASKED.format(bench=str(SCRIPT.parent))
+    out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(fake)},
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)  # not this lab's slm_lab
+    assert out.returncode == 0, out.stderr
+    # slot 5 (the oldest row) has no row before it: the wrapped slot 3 is the newest row's, not its past
+    assert out.stdout.split("\n")[:2] == ["[0, 1, 2, 3, 4, 5, 7]", "[0, 1, 2, 4, 5]"]
+
+
+def test_a_masked_control_is_kept_for_its_sessions(fake_original, tmp_path):
+    fake, spec = fake_original
+    work = tmp_path / "masked"
+    assert _run(fake, "init", str(spec), "toy", str(work), "--sessions", "1", "--mask-autoreset-rows").returncode == 0
+    run = _run(fake, "session", str(work), "0")
+    assert run.returncode == 0 and "never sampled" in run.stdout, run.stderr
+    plain = tmp_path / "plain"
+    assert _run(fake, "init", str(spec), "toy", str(plain), "--sessions", "1").returncode == 0
+    assert "never sampled" not in _run(fake, "session", str(plain), "0").stdout
