@@ -165,7 +165,8 @@ def test_a_killed_session_resumes_where_it_was_saved(fake_original, tmp_path):
     init = _run(fake, "init", str(spec), "toy", str(plain), "--sessions", "1")
     assert init.returncode == 0, init.stderr
     assert (plain / "slm_lab" / "spec" / "toy.json").exists()
-    assert _run(fake, "session", str(plain), "0").returncode == 0
+    run = _run(fake, "session", str(plain), "0")
+    assert run.returncode == 0 and "never sampled" not in run.stdout  # no --mask-autoreset-rows
     trial = _run(fake, "trial", str(plain))
     assert trial.returncode == 0 and "{'sessions': 1}" in trial.stdout
     killed.mkdir()
@@ -215,6 +216,3 @@ def test_a_masked_control_is_kept_for_its_sessions(fake_original, tmp_path):
     assert _run(fake, "init", str(spec), "toy", str(work), "--sessions", "1", "--mask-autoreset-rows").returncode == 0
     run = _run(fake, "session", str(work), "0")
     assert run.returncode == 0 and "never sampled" in run.stdout, run.stderr
-    plain = tmp_path / "plain"
-    assert _run(fake, "init", str(spec), "toy", str(plain), "--sessions", "1").returncode == 0
-    assert "never sampled" not in _run(fake, "session", str(plain), "0").stdout
