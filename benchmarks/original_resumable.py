@@ -22,13 +22,13 @@ the loaded spec, ticks the trial and saves its spec in the original's run folder
 original's source folder, `data/`) and as WORK/trial_spec.json. Start one `session` process
 per session, each with OMP_NUM_THREADS=1 for one core each. `trial` computes the trial metrics
 from the sessions' results once all have ended, as the original's Trial does.
+benchmarks/vs_original.py --read-only reads the run folder then.
 
 `--mask-autoreset-rows` makes a control of the original with one change, kept in WORK for every
 session and resume: its Replay never samples the row after an episode's end. Its vector env
 resets an env on the step after the episode ends (gymnasium's next-step autoreset), and the
 original stores that step as a transition (final observation, an ignored action, reward 0, the
 reset observation, not done) that the env never made; this lab's replay has no such row.
-benchmarks/vs_original.py --read-only reads the run folder then.
 """
 
 import argparse
