@@ -30,13 +30,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from slm_lab.agent.agent import Agent
+from slm_lab.env import make_env
+from slm_lab.experiment import checkpoint
+from slm_lab.spec.validate import load_spec
+
 
 def build(spec_file: str, spec_name: str, resume: str):
-    from slm_lab.agent.agent import Agent
-    from slm_lab.env import make_env
-    from slm_lab.experiment import checkpoint
-    from slm_lab.spec.validate import load_spec
-
     spec = load_spec(spec_file, spec_name)
     agent = Agent(spec, make_env(spec.env, seed=0))
     state = checkpoint.load(Path(resume))
@@ -59,7 +59,7 @@ def probe(alg, alg_state: dict, idx: np.ndarray, seed: int) -> tuple[np.ndarray,
     """Per-row squared TD errors of the first critic, and the gradient of their mean."""
     alg.load_state_dict(alg_state)
     torch.manual_seed(seed)
-    q1_loss, _ = alg.calc_q_losses(alg.to_device(alg.memory._gather(idx)))
+    q1_loss, _ = alg.calc_q_losses(alg.to_device(alg.memory._gather(idx)))  # the batch of these rows
     alg.q1_net.zero_grad(set_to_none=True)
     q1_loss.mean().backward()
     grad = torch.cat([p.grad.reshape(-1) for p in alg.q1_net.parameters() if p.grad is not None])
