@@ -20,14 +20,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
-import torch
+
+from slm_lab.experiment import checkpoint
 
 
 def replay_of(path: str) -> tuple[np.ndarray, np.ndarray, int]:
     """(rewards, dones) as (time, env) rows oldest first, and the frame of the newest row."""
-    ckpt = torch.load(path, weights_only=True)
+    ckpt = checkpoint.load(Path(path))  # weights_only, and a clear error for a missing or corrupt file
     if "memory" in ckpt:  # a resume checkpoint of this lab
         memory = ckpt["memory"]
         if memory is None or memory.get("buffers") is None:
