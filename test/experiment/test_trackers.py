@@ -4,9 +4,11 @@ missing-package error; a tracker that fails mid-run is dropped and the run goes 
 
 import json
 import os
+import shutil
 import struct
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pandas as pd
@@ -34,13 +36,20 @@ def mlflow_uri(tmp_path_factory):
     return f"sqlite:///{tmp_path_factory.mktemp('mlflow') / 'mlflow.db'}"
 
 
-def wandb_env(tmp_path) -> dict:
-    """No account, no network: W&B's own folders in tmp_path, its mode left to the lab (offline)."""
+@pytest.fixture
+def wandb_env(tmp_path):
+    """No account, no network: W&B's own folders in tmp_path, its mode left to the lab (offline).
+
+    TMPDIR goes to a folder of its own, removed afterwards: W&B leaves temporary media, artifact
+    and socket folders there when Ray ends the sessions. It is short because Ray puts its
+    sockets under TMPDIR too, and a socket's path may not exceed 107 bytes."""
     env = {k: v for k, v in os.environ.items()
            if k not in ("RAY_ADDRESS", "WANDB_MODE", "WANDB_API_KEY", "MLFLOW_TRACKING_URI")}
     for var in ("WANDB_CACHE_DIR", "WANDB_CONFIG_DIR", "WANDB_DATA_DIR", "WANDB_ARTIFACT_DIR"):
         env[var] = str(tmp_path / "wandb_home")
-    return env
+    env["TMPDIR"] = tempfile.mkdtemp(prefix="slm-wb-")
+    yield env
+    shutil.rmtree(env["TMPDIR"], ignore_errors=True)
 
 
 def wandb_records(path: Path) -> list:
@@ -89,7 +98,7 @@ def logged_rows(run_dir: Path, prename: str, key: str) -> dict[int, float]:
     return dict(zip(df["frame"].astype(int), df[key].astype(float)))
 
 
-def test_a_search_logs_each_session_to_mlflow_and_wandb_offline(tmp_path, mlflow_uri):
+def test_a_search_logs_each_session_to_mlflow_and_wandb_offline(tmp_path, mlflow_uri, wandb_env):
     """The CLI flags, a 2-trial search on embedded Ray, then every number read back from the stores."""
     pytest.importorskip("wandb")
     from mlflow import MlflowClient
@@ -98,7 +107,7 @@ def test_a_search_logs_each_session_to_mlflow_and_wandb_offline(tmp_path, mlflow
     (tmp_path / "s.json").write_text(json.dumps({"s": spec}))
     result = subprocess.run([sys.executable, str(ROOT / "run_lab.py"), "s.json", "s", "search", "--tracker",
                              "wandb", "--mlflow-uri", mlflow_uri], cwd=tmp_path, capture_output=True, text=True,
-                            timeout=600, env=wandb_env(tmp_path))
+                            timeout=600, env=wandb_env)
     assert result.returncode == 0, result.stderr[-3000:]
     run_dir = next((tmp_path / "data").iterdir())
     records = {t: json.loads((run_dir / "info" / f"s_t{t}_search_trial.json").read_text()) for t in (0, 1)}
