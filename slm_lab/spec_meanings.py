@@ -172,6 +172,9 @@ MEANINGS = {
         "life_loss_info": "Atari: a lost life ends a training episode; unset: on for Atari",
         "repeat_action_probability": "Atari sticky actions probability; unset: the env's default",
         "seed": "accepted from the original lab's specs; sessions are seeded by `meta.random_seed`",
+        "autoreset_mode": ("`same_step` (default): an ended episode's env resets in that step; `next_step`: in the "
+                           "next, which ignores its action and gives reward 0, and training learns from that step "
+                           "as the original lab's did (gymnasium's default; not for Atari or Playground)"),
     },
     "meta": {
         "distributed": "Hogwild parallel training of one global agent by the sessions: `shared` or `synced`",

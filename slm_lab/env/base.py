@@ -218,6 +218,8 @@ class Env:
         self.seed = seed
         # ALE/…-v5 ids step in ale-py's own vector env with its preprocessing, as in v5
         self.ale_native = uses_ale_vector(env_id, render_mode)
+        # training only: evaluation's episodes are scored alike either way
+        self.next_step = training and env_spec.autoreset_mode == "next_step"
         self.u_env = self._make_vector_env(env_spec, env_id, render_mode, training)
         self.observation_space = self.u_env.single_observation_space
         self.action_space = self.u_env.single_action_space
@@ -247,7 +249,7 @@ class Env:
                 raise LabError(f"env '{env_spec.name}': rendering a Playground task is not supported")
             return playground.PlaygroundVectorEnv(env_spec.name, self.num_envs, env_spec.max_t, self.seed)
         return make_vector_env(functools.partial(make_single_env, env_spec, render_mode, training), self.num_envs,
-                               env_id, render_mode)
+                               env_id, render_mode, self.next_step)
 
     def _init_normalization(self, env_spec: EnvSpec) -> None:
         """Observation and reward statistics (v5's keys; the book's normalize_state is
@@ -267,6 +269,7 @@ class Env:
         n = self.num_envs
         self._ep_returns = np.zeros(n, dtype=np.float64)  # running raw return of each env
         self._ep_lengths = np.zeros(n, dtype=np.int64)
+        self._resetting = np.zeros(n, dtype=bool)  # next_step: the envs this step resets
         self.last_returns = np.full(n, np.nan)  # raw return of each env's last finished episode
         self.last_lengths = np.zeros(n, dtype=np.int64)
         self.num_episodes = 0  # finished since construction (clock.epi also counts resumed ones)
@@ -285,6 +288,7 @@ class Env:
         self._reset_seed = None  # later resets continue each sub-env's RNG instead of replaying it
         self._ep_returns[:] = 0.0
         self._ep_lengths[:] = 0
+        self._resetting[:] = False
         if self.reward_norm is not None:
             self.reward_norm.reset()
         return self._process_obs(obs, update=True)
@@ -306,7 +310,8 @@ class Env:
         """One vector step; returns next_state, reward (scaled), terminated, truncated, info.
 
         Where an env finished, next_state is its reset observation and info["final_obs"] its
-        terminal one; elsewhere info["final_obs"] equals next_state.
+        terminal one; elsewhere info["final_obs"] equals next_state. With next_step autoreset,
+        next_state is the terminal observation, and the next step resets that env (reward 0).
         """
         obs, reward, terminated, truncated, info = self.u_env.step(self._prep_action(action))
         done = terminated | truncated
@@ -314,10 +319,14 @@ class Env:
         final_obs = next_state.copy()
         self._ep_returns += reward
         self._ep_lengths += 1
+        if self.next_step:  # a reset step is no step of an episode
+            self._ep_lengths[self._resetting] = 0
+            self._resetting = done
         num_done = 0
         if done.any():
             idx = np.flatnonzero(done)
-            final_obs[idx] = self._process_obs(np.stack(info["final_obs"][idx]), update=False)
+            if not self.next_step:
+                final_obs[idx] = self._process_obs(np.stack(info["final_obs"][idx]), update=False)
             ended, returns = self._ended_games(idx, info)
             self._record_episodes(ended, returns)
             num_done = ended.size

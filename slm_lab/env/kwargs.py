@@ -13,7 +13,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from slm_lab.env import ale_vector, wrappers
+from slm_lab.env import ale_vector, playground, wrappers
 from slm_lab.env.base import ensure_registered, resolve_env
 from slm_lab.lib.error import SpecError, did_you_mean
 
@@ -65,3 +65,17 @@ def check_env_kwargs(name: str, kwargs: dict[str, Any], lab_keys: Iterable[str])
             raise SpecError(f"unknown key '{key}'{hint}: neither a lab env key nor a keyword argument "
                             f"of {name} (it takes: {', '.join(sorted(names)) or 'none'})",
                             key_path=f"env.{key}")
+
+
+def check_next_step(name: str) -> None:
+    """SpecError at `env.autoreset_mode` where next_step cannot apply: an Atari game's score and
+    a Playground task's final observation come from resets in the same step."""
+    if not name.startswith(playground.PREFIX):
+        env_class, env_id = resolve_env(name)
+        if env_class is not None:
+            return
+        ensure_registered(env_id)
+        if not wrappers.is_atari(env_id):
+            return
+    raise SpecError(f"env '{name}': next_step is for gymnasium's own vector envs; Atari and Playground envs "
+                    "reset in the same step here (use same_step)", key_path="env.autoreset_mode")

@@ -35,10 +35,11 @@ def uses_async(env_id: str | None, num_envs: int, render_mode: str | None) -> bo
 
 
 def make_vector_env(make_fn: Callable[[], gym.Env], num_envs: int, env_id: str | None,
-                    render_mode: str | None) -> VectorEnv:
-    """num_envs copies of make_fn() that auto-reset in the same step; copy=False because the lab's
-    Env copies every observation it hands out."""
+                    render_mode: str | None, next_step: bool = False) -> VectorEnv:
+    """num_envs copies of make_fn() that auto-reset in the same step (in the next with
+    `next_step`); copy=False because the lab's Env copies every observation it hands out."""
+    mode = AutoresetMode.NEXT_STEP if next_step else AutoresetMode.SAME_STEP
     if uses_async(env_id, num_envs, render_mode):
         logger.info(f"{env_id}: {num_envs} copies stepped in worker processes (async vector env)")
-        return AsyncVectorEnv([make_fn] * num_envs, copy=False, autoreset_mode=AutoresetMode.SAME_STEP)
-    return SyncVectorEnv([make_fn] * num_envs, copy=False, autoreset_mode=AutoresetMode.SAME_STEP)
+        return AsyncVectorEnv([make_fn] * num_envs, copy=False, autoreset_mode=mode)
+    return SyncVectorEnv([make_fn] * num_envs, copy=False, autoreset_mode=mode)

@@ -37,6 +37,10 @@ class EnvSpec(SpecModel):
     life_loss_info: bool | None = None  # None: on for Atari in training (the book), as v5 specs set
     repeat_action_probability: float | None = Field(None, ge=0.0, le=1.0)
     seed: int | None = None
+    # same_step: a copy whose episode ends is reset in that step, its final observation kept apart.
+    # next_step (gymnasium's default, as the original lab ran): the following step resets it,
+    # ignores its action and gives reward 0, and training stores that step as the original did
+    autoreset_mode: Literal["same_step", "next_step"] = "same_step"
     # the algorithm's discount, which normalize_reward discounts returns with (set by Spec)
     _gamma: float = PrivateAttr(0.99)
 
@@ -64,6 +68,14 @@ class EnvSpec(SpecModel):
             from slm_lab.env.kwargs import check_env_kwargs  # the env package imports this module
 
             check_env_kwargs(self.name, self.model_extra, type(self).model_fields)
+        return self
+
+    @model_validator(mode="after")
+    def _next_step_env(self) -> EnvSpec:
+        if self.autoreset_mode == "next_step":
+            from slm_lab.env.kwargs import check_next_step  # the env package imports this module
+
+            check_next_step(self.name)
         return self
 
     @property

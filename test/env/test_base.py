@@ -8,8 +8,9 @@ import pytest
 import torch
 
 from slm_lab.env import Env, make_env
-from slm_lab.lib.error import LabError
+from slm_lab.lib.error import LabError, SpecError
 from slm_lab.spec.sections import EnvSpec
+from slm_lab.spec.validate import load_spec
 
 
 class CountEnv(gym.Env):
@@ -262,3 +263,38 @@ def test_frozen_obs_norm_keeps_statistics():
     env.step(np.array([0, 1, 0]))
     np.testing.assert_array_equal(env.obs_norm.mean, mean)
     assert env.obs_norm.count == count
+
+
+def test_next_step_autoreset_gives_the_original_labs_reset_step():
+    """env.autoreset_mode next_step: at the end the terminal observation itself; the next step
+    resets that env, ignores its action (1 would terminate) and gives reward 0, not done; that
+    step counts as frames but not in an episode's length."""
+    env = _env("SlmTestCount-v0", num_envs=2, autoreset_mode="next_step")
+    env.reset()
+    steps = [env.step(np.array(a)) for a in ([0, 1], [0, 1], [0, 0], [0, 0], [0, 0], [0, 0])]
+    states = np.array([s[0] for s in steps])
+    np.testing.assert_array_equal(states[:, 1], [[1, 0], [0, 1], [1, 1], [2, 1], [3, 1], [4, 1]])  # env 1
+    np.testing.assert_array_equal(states[:, 0], [[1, 0], [2, 0], [3, 0], [4, 0], [0, 1], [1, 1]])  # env 0
+    np.testing.assert_array_equal([s[1] for s in steps], [[1, 1], [2, 0], [3, 1], [4, 2], [0, 3], [1, 4]])
+    np.testing.assert_array_equal([s[2] for s in steps], [[0, 1], [0, 0], [0, 0], [0, 0], [0, 0], [0, 0]])
+    np.testing.assert_array_equal([s[3] for s in steps], [[0, 0], [0, 0], [0, 0], [1, 0], [0, 0], [0, 1]])
+    for next_state, _, _, _, info in steps:
+        np.testing.assert_array_equal(info["final_obs"], next_state)
+    np.testing.assert_array_equal(env.last_returns, [10.0, 10.0])  # 1+2+3+4 each, the reset steps' 0 aside
+    np.testing.assert_array_equal(env.last_lengths, [4, 4])
+    assert (env.num_episodes, env.clock.frame) == (3, 12)
+    evaluation = make_env(EnvSpec(name="SlmTestCount-v0", max_frame=10, autoreset_mode="next_step"), 0, training=False)
+    evaluation.reset()
+    assert evaluation.step(np.array([1]))[0][0, 0] == 0  # same-step reset: eval episodes are scored alike
+
+
+def test_next_step_autoreset_is_refused_where_the_lab_resets_in_the_same_step():
+    pytest.importorskip("ale_py")
+    with pytest.raises(SpecError, match="next_step is for gymnasium's own vector envs") as info:
+        EnvSpec(name="PongNoFrameskip-v4", max_frame=10, autoreset_mode="next_step")
+    assert info.value.key_path == "env.autoreset_mode"
+    spec = {"agent": {"name": "Reinforce", "algorithm": {"name": "Reinforce"}, "memory": {"name": "OnPolicyReplay"},
+                      "net": {"type": "MLPNet", "hid_layers": [4]}},
+            "env": {"name": "CartPole-v1", "max_frame": 300, "autoreset_mode": "next"}, "meta": {}}
+    with pytest.raises(SpecError, match="key 'env.autoreset_mode'.*'same_step' or 'next_step'"):
+        load_spec({"s": spec}, "s")
